@@ -1,0 +1,1 @@
+//! Benchmarks for gentrack live in `benches/`; see README.md.

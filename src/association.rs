@@ -1,0 +1,184 @@
+//! Target-oriented cost matrix (eqs. 21, 30), gating, and Hungarian assignment split into
+//! independent groups so that cost grows with group size, not with the whole scene.
+
+use crate::geometry::{Bbox, State};
+use pathfinding::kuhn_munkres::kuhn_munkres_min;
+use pathfinding::matrix::Matrix;
+
+/// Motion consistency cost of eq. 30 averaged over a target's particles:
+/// (1/S) sum_s C_IoU(X^s, det) * C_d(X^s, det).
+pub fn motion_cost(particles: &[State], det: &Bbox) -> f64 {
+    if particles.is_empty() {
+        return 1.0;
+    }
+    let mut sum = 0.0;
+    for s in particles {
+        let b = Bbox::from_state(s);
+        let c_iou = 1.0 - b.iou(det);
+        let d_o = b.max_distance(det).max(1e-9);
+        let c_d = b.state_distance(det).min(d_o) / d_o;
+        sum += c_iou * c_d;
+    }
+    sum / particles.len() as f64
+}
+
+/// One admissible track-detection pair and its cost C_ij in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pair {
+    /// Track index.
+    pub track: usize,
+    /// Detection index.
+    pub det: usize,
+    /// C_ij of eq. 21.
+    pub cost: f64,
+}
+
+/// Cost of leaving a track unmatched: the largest possible C_ij, so every admissible pair is
+/// worth matching and the assignment maximises matches first, then minimises cost.
+pub const UNMATCHED_COST: f64 = 1.0;
+
+const SCALE: f64 = 1e6;
+const FORBIDDEN: i64 = 1 << 40;
+
+fn find(parent: &mut [usize], mut i: usize) -> usize {
+    while parent[i] != i {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    i
+}
+
+/// Minimum-cost assignment over the admissible `pairs` (pairs not listed cannot match).
+/// Returns (track, detection) pairs sorted by track. Tracks and detections that share no
+/// admissible pair are solved separately, each group by Kuhn-Munkres.
+pub fn assign(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Vec<(usize, usize)> {
+    // Union-find over tracks (0..n_tracks) and detections (n_tracks..).
+    let mut parent: Vec<usize> = (0..n_tracks + n_dets).collect();
+    for p in pairs {
+        let a = find(&mut parent, p.track);
+        let b = find(&mut parent, n_tracks + p.det);
+        if a != b {
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut group_of_pair: Vec<(usize, usize)> = pairs.iter().enumerate().map(|(k, p)| (find(&mut parent, p.track), k)).collect();
+    group_of_pair.sort_unstable();
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < group_of_pair.len() {
+        let root = group_of_pair[start].0;
+        let mut end = start;
+        while end < group_of_pair.len() && group_of_pair[end].0 == root {
+            end += 1;
+        }
+        let group: Vec<&Pair> = group_of_pair[start..end].iter().map(|&(_, k)| &pairs[k]).collect();
+        solve_group(&group, &mut out);
+        start = end;
+    }
+    out.sort_unstable();
+    out
+}
+
+fn solve_group(group: &[&Pair], out: &mut Vec<(usize, usize)>) {
+    if group.len() == 1 {
+        out.push((group[0].track, group[0].det));
+        return;
+    }
+    let mut rows: Vec<usize> = group.iter().map(|p| p.track).collect();
+    rows.sort_unstable();
+    rows.dedup();
+    let mut cols: Vec<usize> = group.iter().map(|p| p.det).collect();
+    cols.sort_unstable();
+    cols.dedup();
+    let (r, c) = (rows.len(), cols.len());
+    let mut m = Matrix::new(r, c + r, FORBIDDEN);
+    for (i, _) in rows.iter().enumerate() {
+        m[(i, c + i)] = (UNMATCHED_COST * SCALE).round() as i64;
+    }
+    for p in group {
+        let i = rows.binary_search(&p.track).expect("row present");
+        let j = cols.binary_search(&p.det).expect("col present");
+        m[(i, j)] = (p.cost.clamp(0.0, UNMATCHED_COST) * SCALE).round() as i64;
+    }
+    let (_, assignment) = kuhn_munkres_min(&m);
+    for (i, &j) in assignment.iter().enumerate() {
+        if j < c && m[(i, j)] < FORBIDDEN {
+            out.push((rows[i], cols[j]));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn total(pairs: &[Pair], n_tracks: usize, m: &[(usize, usize)]) -> f64 {
+        let mut t = (n_tracks - m.len()) as f64 * UNMATCHED_COST;
+        for (a, b) in m {
+            t += pairs.iter().find(|p| p.track == *a && p.det == *b).unwrap().cost;
+        }
+        t
+    }
+
+    fn brute(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> f64 {
+        fn rec(i: usize, n_tracks: usize, used: &mut Vec<bool>, pairs: &[Pair], acc: f64, best: &mut f64) {
+            if i == n_tracks {
+                *best = best.min(acc);
+                return;
+            }
+            rec(i + 1, n_tracks, used, pairs, acc + UNMATCHED_COST, best);
+            for p in pairs.iter().filter(|p| p.track == i) {
+                if !used[p.det] {
+                    used[p.det] = true;
+                    rec(i + 1, n_tracks, used, pairs, acc + p.cost, best);
+                    used[p.det] = false;
+                }
+            }
+        }
+        let mut best = f64::INFINITY;
+        rec(0, n_tracks, &mut vec![false; n_dets], pairs, 0.0, &mut best);
+        best
+    }
+
+    proptest! {
+        #[test]
+        fn matches_brute_force(n_tracks in 1usize..6, n_dets in 0usize..6, seed in any::<u64>()) {
+            let mut r = crate::rng::Stream::keyed(seed, 0, 0, 0);
+            let mut pairs = Vec::new();
+            for t in 0..n_tracks {
+                for d in 0..n_dets {
+                    if r.uniform() < 0.6 {
+                        pairs.push(Pair { track: t, det: d, cost: (r.uniform() * 1000.0).round() / 1000.0 });
+                    }
+                }
+            }
+            let m = assign(n_tracks, n_dets, &pairs);
+            // one-to-one
+            let mut ds: Vec<usize> = m.iter().map(|x| x.1).collect();
+            ds.sort_unstable(); ds.dedup();
+            prop_assert_eq!(ds.len(), m.len());
+            let got = total(&pairs, n_tracks, &m);
+            let want = brute(n_tracks, n_dets, &pairs);
+            prop_assert!((got - want).abs() < 1e-5, "got {} want {}", got, want);
+        }
+
+        #[test]
+        fn iou_bounded_and_symmetric(a in (0.0f64..100.0, 0.0f64..100.0, 0.1f64..50.0, 0.1f64..50.0),
+                                     b in (0.0f64..100.0, 0.0f64..100.0, 0.1f64..50.0, 0.1f64..50.0)) {
+            let x = Bbox::from_tlwh(a.0, a.1, a.2, a.3);
+            let y = Bbox::from_tlwh(b.0, b.1, b.2, b.3);
+            let i = x.iou(&y);
+            prop_assert!((0.0..=1.0).contains(&i));
+            prop_assert!((i - y.iou(&x)).abs() < 1e-12);
+            let c = motion_cost(&[x.state()], &y);
+            prop_assert!((0.0..=1.0).contains(&c));
+        }
+    }
+
+    #[test]
+    fn motion_cost_zero_on_identity() {
+        let b = Bbox::from_tlwh(0.0, 0.0, 10.0, 10.0);
+        assert_eq!(motion_cost(&[b.state()], &b), 0.0);
+    }
+}

@@ -1,0 +1,64 @@
+//! PSO fitness (eqs. 15, 16, 28, 29). Every term lies in [0, 1]; higher is better.
+
+use crate::geometry::{Bbox, State};
+
+/// Motion fitness f_m = 1 - min(|a - b|, d_o) / d_o, with d_o the sum of both diagonals.
+pub fn motion(a: &Bbox, b: &Bbox) -> f64 {
+    let d_o = a.max_distance(b).max(1e-9);
+    1.0 - a.state_distance(b).min(d_o) / d_o
+}
+
+/// eq. 28: f = lambda_s f_s + (1 - lambda_s) f_m.
+pub fn combined(lambda_s: f64, f_s: f64, f_m: f64) -> f64 {
+    lambda_s * f_s + (1.0 - lambda_s) * f_m
+}
+
+/// A neighbour of a target as seen by the social term: its state and velocity.
+#[derive(Debug, Clone, Copy)]
+pub struct Neighbour {
+    /// Neighbour state.
+    pub x: State,
+    /// Neighbour velocity.
+    pub v: State,
+}
+
+/// Social fitness of eq. 29: high when a particle keeps away from its target's neighbours in
+/// position (within twice the adaptive range `eps_nei`) and in velocity (within `vs_max`).
+/// With no neighbours it is 1.
+pub fn social(x: &State, v: &State, neighbours: &[Neighbour], eps_nei: f64, vs_max: f64, xi_p: f64) -> f64 {
+    if neighbours.is_empty() {
+        return 1.0;
+    }
+    let n = neighbours.len() as f64;
+    let r = (2.0 * eps_nei).max(1e-9);
+    let vm = vs_max.max(1e-9);
+    let (mut fp, mut fv) = (0.0, 0.0);
+    for nb in neighbours {
+        fp += (x - nb.x).norm().min(r) / r;
+        fv += (v - nb.v).norm().min(vm) / vm;
+    }
+    xi_p * fp / n + (1.0 - xi_p) * fv / n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn motion_in_unit_range() {
+        let a = Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0);
+        assert!((motion(&a, &a) - 1.0).abs() < 1e-12);
+        let far = Bbox::from_tlwh(1000.0, 0.0, 10.0, 20.0);
+        assert_eq!(motion(&a, &far), 0.0);
+    }
+
+    #[test]
+    fn social_prefers_distance() {
+        let nb = [Neighbour { x: State::new(0.0, 0.0, 10.0, 20.0), v: State::zeros() }];
+        let near = social(&State::new(1.0, 0.0, 10.0, 20.0), &State::zeros(), &nb, 22.0, 5.0, 0.5);
+        let far = social(&State::new(30.0, 0.0, 10.0, 20.0), &State::zeros(), &nb, 22.0, 5.0, 0.5);
+        assert!(far > near);
+        assert_eq!(social(&State::zeros(), &State::zeros(), &[], 1.0, 1.0, 0.5), 1.0);
+        assert!((0.0..=1.0).contains(&near));
+    }
+}

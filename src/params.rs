@@ -1,0 +1,357 @@
+//! Every tunable of the tracker, with its default and the reason for it.
+//!
+//! Values the paper fixes are taken from it; values it leaves open were chosen by measurement on
+//! the synthetic scenes and MOT17/TUD public detections with one parameter set for all sequences
+//! (see `bench/README.md`). [`Params::validate`] refuses out-of-range values with a message naming
+//! the field.
+
+use std::fmt;
+
+/// The three GenTrack variants (Section II.B).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Variant {
+    /// Random-motion particles, weak tracks move by their own velocity (eq. 23).
+    Simple,
+    /// Particles refined by PSO with history and exploration fitness (eq. 15); weak tracks follow
+    /// the global best (eq. 24).
+    Strengthen,
+    /// PSO with social fitness (eqs. 16, 29); weak tracks follow the global best and are adjusted
+    /// by their neighbours (eqs. 25, 31).
+    Super,
+}
+
+impl Variant {
+    /// Lower-case name as used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Simple => "simple",
+            Variant::Strengthen => "strengthen",
+            Variant::Super => "super",
+        }
+    }
+}
+
+impl std::str::FromStr for Variant {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "simple" => Ok(Variant::Simple),
+            "strengthen" => Ok(Variant::Strengthen),
+            "super" => Ok(Variant::Super),
+            o => Err(format!("unknown variant '{o}' (expected simple, strengthen or super)")),
+        }
+    }
+}
+
+/// Where the initial particles of a frame come from (Alg. 1, "Initialize Particle Sets").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParticleInit {
+    /// From the previous optimal state of the target: the paper's recommendation (Section IV).
+    FromOptimum,
+    /// From the previous particles of the target.
+    FromParticles,
+}
+
+/// What post-PSO resampling does with particles whose fitness is below `sigma_0` (Alg. 1 notes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resample {
+    /// Replace them by the global best.
+    Global,
+    /// Discard them (at least one particle, the global best, is always kept).
+    Discard,
+}
+
+/// A parameter value out of its range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamError {
+    /// The field's name.
+    pub field: &'static str,
+    /// What is wrong with it.
+    pub message: String,
+}
+
+impl fmt::Display for ParamError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "parameter `{}`: {}", self.field, self.message)
+    }
+}
+
+impl std::error::Error for ParamError {}
+
+/// All tracker parameters. Construct with [`Params::for_variant`] and change fields as needed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    /// Which GenTrack variant runs.
+    pub variant: Variant,
+    /// Particles per target S. Paper: 8 for Simple, 6 for Strengthen and Super (Section IV).
+    pub particles: usize,
+    /// PSO iterations per frame (the termination condition of Alg. 1). 3 is where the fitness of
+    /// the global best stops improving on the sim scenes.
+    pub pso_iterations: usize,
+    /// PSO inertia eta in (0, 1).
+    pub eta: f64,
+    /// PSO cognitive weight phi_p in (1, 3).
+    pub phi_p: f64,
+    /// PSO social weight phi_g in (1, 3).
+    pub phi_g: f64,
+    /// Per-dimension PSO step clamp, as a fraction of the box size (V_PSO^max of Alg. 1).
+    pub pso_step_max: f64,
+    /// Particle generation source.
+    pub particle_init: ParticleInit,
+    /// Post-PSO resampling rule.
+    pub resample: Resample,
+    /// sigma_0: fitness below which a particle is resampled.
+    pub sigma_0: f64,
+    /// epsilon_X: state exploration of the motion model (eq. 27).
+    pub eps_x: f64,
+    /// epsilon_V: velocity exploration of the motion model (eq. 27).
+    pub eps_v: f64,
+    /// lambda_X: state contribution (eq. 27).
+    pub lambda_x: f64,
+    /// lambda_V: velocity contribution (eq. 27).
+    pub lambda_v: f64,
+    /// U_X^max per axis as a fraction of the box size (the paper bounds noise by the box size).
+    pub ux_max: f64,
+    /// U_V^max per axis as a fraction of the box size.
+    pub uv_max: f64,
+    /// V^max per axis as a fraction of the box size per frame: the velocity clamp.
+    pub v_max: f64,
+    /// lambda_p: weight of the particle motion cost in eq. 21.
+    pub lambda_p: f64,
+    /// lambda_d: weight of the detection confidence in eq. 21.
+    pub lambda_d: f64,
+    /// lambda_h: weight of the track penalty in eq. 21. lambda_p + lambda_d + lambda_h = 1.
+    pub lambda_h: f64,
+    /// The gate: a track-detection pair whose motion cost (the mean C_m over particles, eq. 30)
+    /// is above this stays unmatched.
+    pub motion_gate: f64,
+    /// Minimum detection confidence for a detection to start a new track.
+    pub new_track_conf: f64,
+    /// Detections below this confidence are ignored altogether.
+    pub min_conf: f64,
+    /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the motion
+    /// term takes all the weight (lambda_m = 1).
+    pub lambda_s: f64,
+    /// sigma_h: weight of history fitness.
+    pub sigma_h: f64,
+    /// sigma_p: weight of exploration fitness.
+    pub sigma_p: f64,
+    /// sigma_i: weight of social fitness (Super only; Strengthen renormalises sigma_h + sigma_p).
+    pub sigma_i: f64,
+    /// xi_p: position share of social fitness (eq. 29); xi_V = 1 - xi_p.
+    pub xi_p: f64,
+    /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25).
+    pub rho_re: f64,
+    /// Maximum age (partial_max): a weak track expires when its age reaches this (eq. 26).
+    pub max_age: u32,
+    /// Dynamic penalty: a track confirmed by fewer matches than this lives at most
+    /// `young_max_age` frames as a weak track.
+    pub young_hits: u32,
+    /// Maximum weak age of a young track (see `young_hits`).
+    pub young_max_age: u32,
+    /// Matches needed before a new track is reported (output policy).
+    pub min_hits: u32,
+    /// Entrance penalty: extra age per frame for a weak track whose box centre is within this
+    /// fraction of its own size from the image border, or outside the image.
+    pub border_margin: f64,
+    /// Extra age added per frame by the entrance penalty.
+    pub border_age_step: u32,
+    /// Output policy: a weak track is reported for at most this many frames after its last match.
+    pub report_weak_frames: u32,
+    /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
+    pub nei_expand: f64,
+    /// sigma_s: step of the neighbour adjustment (eq. 31).
+    pub sigma_s: f64,
+    /// HoG grid: cells across and down a box, and orientation bins.
+    pub hog_cells: (usize, usize),
+    /// HoG orientation bins (unsigned gradients over 180 degrees).
+    pub hog_bins: usize,
+    /// Gradient samples per cell side when computing HoG.
+    pub hog_samples: usize,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params::for_variant(Variant::Super)
+    }
+}
+
+impl Params {
+    /// The default parameter set of `variant`.
+    pub fn for_variant(variant: Variant) -> Self {
+        Params {
+            variant,
+            particles: if variant == Variant::Simple { 8 } else { 6 },
+            pso_iterations: 3,
+            eta: 0.5,
+            phi_p: 1.5,
+            phi_g: 1.5,
+            pso_step_max: 0.1,
+            particle_init: ParticleInit::FromOptimum,
+            resample: Resample::Global,
+            sigma_0: 0.5,
+            eps_x: 1.0,
+            eps_v: 1.0,
+            lambda_x: 1.0,
+            lambda_v: 1.0,
+            ux_max: 0.05,
+            uv_max: 0.02,
+            v_max: 0.25,
+            lambda_p: 0.6,
+            lambda_d: 0.2,
+            lambda_h: 0.2,
+            motion_gate: 0.5,
+            new_track_conf: 0.5,
+            min_conf: 0.0,
+            lambda_s: 0.5,
+            sigma_h: 0.6,
+            sigma_p: 0.2,
+            sigma_i: 0.2,
+            xi_p: 0.5,
+            rho_re: 0.8,
+            max_age: 30,
+            young_hits: 3,
+            young_max_age: 3,
+            min_hits: 2,
+            border_margin: 0.1,
+            border_age_step: 2,
+            report_weak_frames: 5,
+            nei_expand: 2.0,
+            sigma_s: 0.05,
+            hog_cells: (4, 8),
+            hog_bins: 9,
+            hog_samples: 3,
+        }
+    }
+
+    /// Checks every field's range. The error names the first field that is out of range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        fn err(field: &'static str, message: String) -> Result<(), ParamError> {
+            Err(ParamError { field, message })
+        }
+        let open01 = [("eta", self.eta)];
+        for (f, v) in open01 {
+            if !(v > 0.0 && v < 1.0) {
+                return err(f, format!("{v} is not in (0, 1)"));
+            }
+        }
+        for (f, v) in [("phi_p", self.phi_p), ("phi_g", self.phi_g)] {
+            if !(v > 1.0 && v < 3.0) {
+                return err(f, format!("{v} is not in (1, 3)"));
+            }
+        }
+        let unit = [
+            ("sigma_0", self.sigma_0),
+            ("lambda_p", self.lambda_p),
+            ("lambda_d", self.lambda_d),
+            ("lambda_h", self.lambda_h),
+            ("motion_gate", self.motion_gate),
+            ("new_track_conf", self.new_track_conf),
+            ("min_conf", self.min_conf),
+            ("lambda_s", self.lambda_s),
+            ("sigma_h", self.sigma_h),
+            ("sigma_p", self.sigma_p),
+            ("sigma_i", self.sigma_i),
+            ("xi_p", self.xi_p),
+            ("rho_re", self.rho_re),
+            ("sigma_s", self.sigma_s),
+        ];
+        for (f, v) in unit {
+            if !(0.0..=1.0).contains(&v) {
+                return err(f, format!("{v} is not in [0, 1]"));
+            }
+        }
+        let nonneg = [
+            ("pso_step_max", self.pso_step_max),
+            ("eps_x", self.eps_x),
+            ("eps_v", self.eps_v),
+            ("lambda_x", self.lambda_x),
+            ("lambda_v", self.lambda_v),
+            ("ux_max", self.ux_max),
+            ("uv_max", self.uv_max),
+            ("v_max", self.v_max),
+            ("border_margin", self.border_margin),
+        ];
+        for (f, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return err(f, format!("{v} must be a finite value >= 0"));
+            }
+        }
+        if !(self.nei_expand.is_finite() && self.nei_expand >= 1.0) {
+            return err("nei_expand", format!("{} must be >= 1", self.nei_expand));
+        }
+        let sum = self.lambda_p + self.lambda_d + self.lambda_h;
+        if (sum - 1.0).abs() > 1e-6 {
+            return err("lambda_p", format!("lambda_p + lambda_d + lambda_h = {sum}, must be 1"));
+        }
+        let sum = self.sigma_h + self.sigma_p + self.sigma_i;
+        if (sum - 1.0).abs() > 1e-6 {
+            return err("sigma_h", format!("sigma_h + sigma_p + sigma_i = {sum}, must be 1"));
+        }
+        if self.lambda_p <= 0.0 {
+            return err("lambda_p", "must be > 0".into());
+        }
+        if self.particles == 0 || self.particles > 1024 {
+            return err("particles", format!("{} is not in 1..=1024", self.particles));
+        }
+        if self.pso_iterations > 100 {
+            return err("pso_iterations", format!("{} is not in 0..=100", self.pso_iterations));
+        }
+        if self.max_age == 0 {
+            return err("max_age", "must be >= 1".into());
+        }
+        if self.young_max_age == 0 || self.young_max_age > self.max_age {
+            return err("young_max_age", format!("{} is not in 1..=max_age", self.young_max_age));
+        }
+        if self.hog_cells.0 == 0 || self.hog_cells.1 == 0 || self.hog_cells.0 * self.hog_cells.1 > 256 {
+            return err("hog_cells", format!("{:?} must be positive with at most 256 cells", self.hog_cells));
+        }
+        if self.hog_bins < 2 || self.hog_bins > 36 {
+            return err("hog_bins", format!("{} is not in 2..=36", self.hog_bins));
+        }
+        if self.hog_samples == 0 || self.hog_samples > 16 {
+            return err("hog_samples", format!("{} is not in 1..=16", self.hog_samples));
+        }
+        Ok(())
+    }
+
+    /// (sigma_h, sigma_p, sigma_i) as used by this variant: Strengthen has no social term, so its
+    /// history and exploration weights are renormalised to sum to 1.
+    pub fn fitness_weights(&self) -> (f64, f64, f64) {
+        match self.variant {
+            Variant::Super => (self.sigma_h, self.sigma_p, self.sigma_i),
+            _ => {
+                let s = (self.sigma_h + self.sigma_p).max(1e-12);
+                (self.sigma_h / s, self.sigma_p / s, 0.0)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate() {
+        for v in [Variant::Simple, Variant::Strengthen, Variant::Super] {
+            Params::for_variant(v).validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn out_of_range_is_named() {
+        let p = Params { eta: 1.5, ..Params::default() };
+        assert_eq!(p.validate().unwrap_err().field, "eta");
+        let p = Params { lambda_d: 0.5, ..Params::default() };
+        assert_eq!(p.validate().unwrap_err().field, "lambda_p");
+        let p = Params { phi_g: f64::NAN, ..Params::default() };
+        assert_eq!(p.validate().unwrap_err().field, "phi_g");
+    }
+
+    #[test]
+    fn variant_parses() {
+        assert_eq!("Super".parse::<Variant>().unwrap(), Variant::Super);
+        assert!("fast".parse::<Variant>().is_err());
+    }
+}

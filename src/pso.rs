@@ -1,0 +1,161 @@
+//! Particle swarm optimisation of a target's particles (Alg. 1) and post-PSO resampling.
+
+use crate::appearance::{cosine, hog, HogLayout, ImageView};
+use crate::fitness::{self, Neighbour};
+use crate::geometry::{Bbox, State};
+use crate::motion::axis_scale;
+use crate::params::{Params, Resample};
+use crate::rng::Stream;
+
+/// What a target's swarm is compared against.
+pub struct SwarmContext<'a> {
+    /// History reference: the previous optimal state carried forward by the motion model's mean,
+    /// so that history fitness does not pull a moving target back to where it was.
+    pub reference: State,
+    /// The previous optimal state itself (for the velocity that the social term compares).
+    pub previous: State,
+    /// HoG template of the target from its last match, if a frame was seen then.
+    pub template: Option<&'a [f32]>,
+    /// The current frame, if any.
+    pub image: Option<&'a ImageView<'a>>,
+    /// Neighbours for the social term (empty for Strengthen).
+    pub neighbours: &'a [Neighbour],
+    /// Adaptive neighbour range (the target's diagonal).
+    pub eps_nei: f64,
+    /// V_s^max of eq. 29.
+    pub vs_max: f64,
+    /// HoG layout.
+    pub layout: HogLayout,
+}
+
+/// The outcome of one target's PSO.
+#[derive(Debug, Clone)]
+pub struct SwarmResult {
+    /// Refined particles (personal bests after resampling) that enter the cost matrix.
+    pub particles: Vec<State>,
+    /// The global best state.
+    pub gbest: State,
+    /// History fitness of the global best, f_{g,PSO}^h of eqs. 24 and 25.
+    pub gbest_fh: f64,
+    /// True when the history fitness used appearance (a frame and a template were present).
+    pub with_appearance: bool,
+}
+
+struct Eval {
+    f: f64,
+    fh: f64,
+}
+
+/// Runs Alg. 1 on `init` and resamples. Deterministic given `rng`.
+pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
+    let (sh, sp, si) = p.fitness_weights();
+    let appearance = match (ctx.image, ctx.template) {
+        (Some(img), Some(t)) => Some((img, t)),
+        _ => None,
+    };
+    let lambda_s = if appearance.is_some() { p.lambda_s } else { 0.0 };
+    let ref_box = Bbox::from_state(&ctx.reference);
+    let n = init.len();
+    let mut x: Vec<State> = init.to_vec();
+    let mut vel = vec![State::zeros(); n];
+    let mut prev_x: Vec<State> = init.to_vec();
+    let mut feat: Vec<Vec<f32>> = vec![Vec::new(); n];
+    let mut prev_feat: Vec<Vec<f32>> = vec![Vec::new(); n];
+    let mut pbest = x.clone();
+    let mut pbest_f = vec![f64::NEG_INFINITY; n];
+    let mut pbest_fh = vec![0.0; n];
+    let mut g = 0usize;
+    let step_max = axis_scale(&ref_box) * p.pso_step_max;
+
+    let evaluate = |s: usize, x: &State, prev: &State, feat: &mut Vec<f32>, prev_feat: &[f32], first: bool| -> Eval {
+        let b = Bbox::from_state(x);
+        let pb = Bbox::from_state(prev);
+        let (fs_h, fs_p) = match appearance {
+            Some((img, t)) => {
+                hog(img, &b, &ctx.layout, feat);
+                let fs_p = if first { 1.0 } else { cosine(feat, prev_feat) };
+                (cosine(feat, t), fs_p)
+            }
+            None => (0.0, 0.0),
+        };
+        let fh = fitness::combined(lambda_s, fs_h, fitness::motion(&b, &ref_box));
+        let fp = fitness::combined(lambda_s, fs_p, fitness::motion(&b, &pb));
+        let fi = if si > 0.0 {
+            let v = x - ctx.previous;
+            fitness::social(x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.xi_p)
+        } else {
+            0.0
+        };
+        let _ = s;
+        Eval { f: sh * fh + sp * fp + si * fi, fh }
+    };
+
+    for it in 0..=p.pso_iterations {
+        for s in 0..n {
+            let e = evaluate(s, &x[s], &prev_x[s], &mut feat[s], &prev_feat[s], it == 0);
+            if e.f > pbest_f[s] {
+                pbest_f[s] = e.f;
+                pbest_fh[s] = e.fh;
+                pbest[s] = x[s];
+            }
+            if pbest_f[s] > pbest_f[g] {
+                g = s;
+            }
+        }
+        if it == p.pso_iterations {
+            break;
+        }
+        for s in 0..n {
+            prev_x[s] = x[s];
+            std::mem::swap(&mut prev_feat[s], &mut feat[s]);
+            for j in 0..4 {
+                let rp = rng.uniform();
+                let rg = rng.uniform();
+                vel[s][j] = p.eta * vel[s][j] + rp * p.phi_p * (pbest[s][j] - x[s][j]) + rg * p.phi_g * (pbest[g][j] - x[s][j]);
+                x[s][j] += vel[s][j].clamp(-step_max[j], step_max[j]);
+            }
+            x[s][2] = x[s][2].max(1.0);
+            x[s][3] = x[s][3].max(1.0);
+        }
+    }
+
+    let gbest = pbest[g];
+    let mut particles = Vec::with_capacity(n);
+    for s in 0..n {
+        if pbest_f[s] >= p.sigma_0 || s == g {
+            particles.push(pbest[s]);
+        } else if p.resample == Resample::Global {
+            particles.push(gbest);
+        }
+    }
+    SwarmResult { particles, gbest, gbest_fh: pbest_fh[g], with_appearance: appearance.is_some() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn swarm_moves_towards_reference() {
+        let p = Params::default();
+        let reference = State::new(100.0, 100.0, 20.0, 40.0);
+        let init: Vec<State> = (0..6).map(|k| State::new(104.0 + k as f64, 96.0, 20.0, 40.0)).collect();
+        let ctx = SwarmContext {
+            reference,
+            previous: reference,
+            template: None,
+            image: None,
+            neighbours: &[],
+            eps_nei: 44.0,
+            vs_max: 10.0,
+            layout: HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 },
+        };
+        let mut r = Stream::keyed(0, 0, 0, 0);
+        let res = optimise(&init, &ctx, &p, &mut r);
+        let d0 = (init[0] - reference).norm();
+        assert!((res.gbest - reference).norm() <= d0);
+        assert!(res.gbest_fh > 0.9 && res.gbest_fh <= 1.0);
+        assert_eq!(res.particles.len(), 6);
+        assert!(!res.with_appearance);
+    }
+}

@@ -1,0 +1,192 @@
+//! Strong, weak and new tracks: state updates, penalties and ages (eqs. 22 to 26, 31).
+
+use crate::geometry::{Bbox, State};
+use crate::motion::{axis_scale, clamp, predict};
+use crate::params::Params;
+
+/// How a track stands after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TrackState {
+    /// Matched to a detection this frame (eq. 22).
+    Strong,
+    /// Not matched this frame; its state comes from its motion (Simple) or its swarm.
+    Weak,
+    /// Started this frame from an unmatched detection.
+    New,
+}
+
+/// One target's tracklet: state, velocity, penalty, age and bookkeeping.
+#[derive(Debug, Clone)]
+pub struct Track {
+    /// Internal identity: keys the random streams; never reused.
+    pub uid: u64,
+    /// The reported id, given when the track is first reported.
+    pub id: Option<u64>,
+    /// Current optimal state X.
+    pub x: State,
+    /// Velocity V.
+    pub v: State,
+    /// Penalty X^pen in [0, 1].
+    pub pen: f64,
+    /// Age X^age: frames of weakness, the expiry clock of eq. 26.
+    pub age: u32,
+    /// Number of matches so far.
+    pub hits: u32,
+    /// Frames since the last match.
+    pub misses: u32,
+    /// State after the last step.
+    pub state: TrackState,
+    /// Class id of the last matched detection.
+    pub class_id: i32,
+    /// Confidence of the last matched detection.
+    pub score: f64,
+    /// The last matched detection.
+    pub last_det: State,
+    /// HoG template from the last match with a frame.
+    pub template: Option<Vec<f32>>,
+    /// Particles kept for `ParticleInit::FromParticles`.
+    pub particles: Vec<State>,
+    /// True when the last weak update passed the recovery threshold rho_re.
+    pub recovered: bool,
+}
+
+impl Track {
+    /// A new track from an unmatched detection (eq. 22, second line).
+    pub fn new(uid: u64, det: &Bbox, score: f64, class_id: i32) -> Self {
+        let x = det.state();
+        Track {
+            uid,
+            id: None,
+            x,
+            v: State::zeros(),
+            pen: 0.0,
+            age: 0,
+            hits: 1,
+            misses: 0,
+            state: TrackState::New,
+            class_id,
+            score,
+            last_det: x,
+            template: None,
+            particles: Vec::new(),
+            recovered: false,
+        }
+    }
+
+    /// The current box.
+    pub fn bbox(&self) -> Bbox {
+        Bbox::from_state(&self.x)
+    }
+
+    /// A match (eq. 22): the state becomes the detection, penalty and age reset. The measured
+    /// velocity is the displacement since the last match per frame, smoothed with the previous
+    /// velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
+    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
+        let d = det.state();
+        let gap = (self.misses + 1) as f64;
+        let measured = (d - self.last_det) / gap;
+        let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
+        self.v = clamp(&v, &(axis_scale(det) * p.v_max));
+        self.x = d;
+        self.last_det = d;
+        self.pen = 0.0;
+        self.age = 0;
+        self.hits += 1;
+        self.misses = 0;
+        self.state = TrackState::Strong;
+        self.class_id = class_id;
+        self.score = score;
+        self.recovered = false;
+    }
+
+    /// Simple's weak update (eq. 23): move by the own velocity; penalty grows by
+    /// rho_max / partial_max and age by one.
+    pub fn weak_simple(&mut self, p: &Params) {
+        self.x = predict(&self.x, &self.v, p);
+        self.pen = (self.pen + 1.0 / p.max_age as f64).min(1.0);
+        self.age += 1;
+        self.misses += 1;
+        self.state = TrackState::Weak;
+        self.recovered = false;
+    }
+
+    /// Strengthen's and Super's weak update (eqs. 24, 25): the state becomes the swarm's global
+    /// best; penalty and age move by sign(rho_re - f_g^h), with
+    /// Delta_pen = rho_max (2 - f_g^h) / partial_max. Without appearance evidence (no frame or no
+    /// template) the fitness says nothing about whether the target is still there, so the track
+    /// ages as if unrecovered.
+    pub fn weak_swarm(&mut self, gbest: &State, fh: f64, evidence: bool, p: &Params) {
+        self.x = *gbest;
+        self.x[2] = self.x[2].max(1.0);
+        self.x[3] = self.x[3].max(1.0);
+        let s: i32 = if !evidence || fh < p.rho_re {
+            1
+        } else if fh > p.rho_re {
+            -1
+        } else {
+            0
+        };
+        let delta = (2.0 - fh) / p.max_age as f64;
+        self.pen = (self.pen + s as f64 * delta).clamp(0.0, 1.0);
+        self.age = (self.age as i64 + s as i64).max(0) as u32;
+        self.misses += 1;
+        self.state = TrackState::Weak;
+        self.recovered = s < 0;
+    }
+
+    /// Super's neighbour adjustment (eq. 31): the centre moves by sigma_s times the projection
+    /// of the offset to the neighbours' mean onto the direction of motion, and the size moves
+    /// by sigma_s towards the neighbours' mean size.
+    pub fn adjust_by_neighbours(&mut self, neighbours: &[State], sigma_s: f64) {
+        if neighbours.is_empty() {
+            return;
+        }
+        let mean = neighbours.iter().fold(State::zeros(), |a, b| a + b) / neighbours.len() as f64;
+        let speed = (self.v[0] * self.v[0] + self.v[1] * self.v[1]).sqrt();
+        if speed > 0.0 {
+            let (hx, hy) = (self.v[0] / speed, self.v[1] / speed);
+            let proj = (mean[0] - self.x[0]) * hx + (mean[1] - self.x[1]) * hy;
+            self.x[0] += sigma_s * proj * hx;
+            self.x[1] += sigma_s * proj * hy;
+        }
+        self.x[2] += sigma_s * (mean[2] - self.x[2]);
+        self.x[3] += sigma_s * (mean[3] - self.x[3]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn penalties_stay_in_unit_range() {
+        let p = Params::default();
+        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        for _ in 0..100 {
+            t.weak_simple(&p);
+            assert!((0.0..=1.0).contains(&t.pen));
+        }
+        let g = t.x;
+        for k in 0..100 {
+            t.weak_swarm(&g, if k % 2 == 0 { 0.95 } else { 0.1 }, true, &p);
+            assert!((0.0..=1.0).contains(&t.pen));
+        }
+        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
+        assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
+    }
+
+    #[test]
+    fn recovery_lowers_age() {
+        let p = Params::default();
+        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        let g = t.x;
+        t.weak_swarm(&g, 0.1, true, &p);
+        t.weak_swarm(&g, 0.1, true, &p);
+        assert_eq!(t.age, 2);
+        t.weak_swarm(&g, 0.99, true, &p);
+        assert_eq!(t.age, 1);
+        assert!(t.recovered);
+        t.weak_swarm(&g, 0.99, false, &p);
+        assert_eq!(t.age, 2);
+    }
+}

@@ -1,0 +1,432 @@
+//! The GenTrack step (Alg. 2): particle sampling and PSO per target, target-oriented
+//! association, and state updates of strong, weak and new tracks.
+
+use crate::appearance::{hog, HogLayout, ImageView};
+use crate::association::{assign, motion_cost, Pair};
+use crate::fitness::Neighbour;
+use crate::geometry::{Bbox, State};
+use crate::motion::{axis_scale, predict, sample};
+use crate::params::{ParamError, Params, ParticleInit, Variant};
+use crate::pso::{optimise, SwarmContext};
+use crate::rng::Stream;
+use crate::track::{Track, TrackState};
+
+/// One detection of a frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// The box.
+    pub bbox: Bbox,
+    /// Detector confidence in [0, 1].
+    pub score: f64,
+    /// Class id; passed through to the track.
+    pub class_id: i32,
+}
+
+/// Everything the tracker sees of one frame.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameInput<'a> {
+    /// Frame number; keys the random streams together with the seed and track.
+    pub frame: u64,
+    /// Detections of this frame.
+    pub detections: &'a [Detection],
+    /// The frame's pixels, for appearance fitness. Without it the tracker runs on motion alone.
+    pub image: Option<ImageView<'a>>,
+    /// Image size (width, height) for the entrance penalty; taken from `image` when absent.
+    pub image_size: Option<(f64, f64)>,
+}
+
+/// A reported track.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackOutput {
+    /// Stable id, from 1.
+    pub id: u64,
+    /// Reported box: the matched detection for strong tracks, the swarm's (or motion's) estimate
+    /// for weak ones.
+    pub bbox: Bbox,
+    /// Confidence of the last matched detection.
+    pub score: f64,
+    /// Class id of the last matched detection.
+    pub class_id: i32,
+    /// Strong, weak or new.
+    pub state: TrackState,
+    /// Age X^age.
+    pub age: u32,
+    /// Penalty X^pen.
+    pub penalty: f64,
+}
+
+/// What one step produced.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StepOutput {
+    /// Reported tracks, ordered by id.
+    pub tracks: Vec<TrackOutput>,
+    /// Detections refused as invalid (non-finite, non-positive size, confidence not in [0, 1]).
+    pub rejected: usize,
+}
+
+/// Runs independent per-target jobs; implementations decide how, results come back in order.
+pub trait Fanout {
+    /// Returns `[f(0), ..., f(n - 1)]`.
+    fn map<R: Send, F: Fn(usize) -> R + Sync>(&self, n: usize, f: F) -> Vec<R>;
+}
+
+/// Runs jobs on the calling thread.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sequential;
+
+impl Fanout for Sequential {
+    fn map<R: Send, F: Fn(usize) -> R + Sync>(&self, n: usize, f: F) -> Vec<R> {
+        (0..n).map(f).collect()
+    }
+}
+
+/// Runs jobs on `n` scoped threads in contiguous chunks.
+#[derive(Debug, Clone, Copy)]
+pub struct Threads(pub usize);
+
+impl Fanout for Threads {
+    fn map<R: Send, F: Fn(usize) -> R + Sync>(&self, n: usize, f: F) -> Vec<R> {
+        let t = self.0.max(1).min(n.max(1));
+        if t <= 1 || n < 8 {
+            return (0..n).map(f).collect();
+        }
+        let chunk = n.div_ceil(t);
+        let f = &f;
+        crossbeam::thread::scope(|s| {
+            let handles: Vec<_> = (0..t)
+                .map(|k| s.spawn(move |_| (k * chunk..((k + 1) * chunk).min(n)).map(f).collect::<Vec<R>>()))
+                .collect();
+            handles.into_iter().flat_map(|h| h.join().expect("tracker worker panicked")).collect()
+        })
+        .expect("tracker scope")
+    }
+}
+
+/// Per-target result of particle sampling and PSO.
+#[derive(Debug, Clone)]
+struct Plan {
+    particles: Vec<State>,
+    gbest: State,
+    gbest_fh: f64,
+    evidence: bool,
+}
+
+const PURPOSE_PARTICLES: u64 = 1;
+const PURPOSE_PSO: u64 = 2;
+
+/// The GenTrack tracker. `step` is a pure function of the parameters, the seed, the inputs so far
+/// and nothing else: the same inputs give the same tracks for any [`Fanout`].
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    params: Params,
+    seed: u64,
+    tracks: Vec<Track>,
+    next_uid: u64,
+    next_id: u64,
+    frames_seen: u64,
+}
+
+impl Tracker {
+    /// A tracker with validated parameters and a seed.
+    pub fn new(params: Params, seed: u64) -> Result<Self, ParamError> {
+        params.validate()?;
+        Ok(Tracker { params, seed, tracks: Vec::new(), next_uid: 1, next_id: 1, frames_seen: 0 })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// All live tracks, reported or not.
+    pub fn tracks(&self) -> &[Track] {
+        &self.tracks
+    }
+
+    /// Drops every track and restarts ids: a new stream (for example a restarted detector).
+    pub fn reset(&mut self) {
+        self.tracks.clear();
+        self.next_uid = 1;
+        self.next_id = 1;
+        self.frames_seen = 0;
+    }
+
+    /// One frame on the calling thread.
+    pub fn step(&mut self, input: &FrameInput<'_>) -> StepOutput {
+        self.step_with(input, &Sequential)
+    }
+
+    /// One frame, fanning per-target sampling and PSO out through `fan`.
+    pub fn step_with<E: Fanout>(&mut self, input: &FrameInput<'_>, fan: &E) -> StepOutput {
+        let p = self.params.clone();
+        self.frames_seen += 1;
+        let (dets, rejected) = filter_detections(input.detections, p.min_conf);
+        let layout = HogLayout { cells_x: p.hog_cells.0, cells_y: p.hog_cells.1, bins: p.hog_bins, samples: p.hog_samples };
+        let image = input.image;
+        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
+
+        // 1. Particle sampling and PSO, one independent job per target.
+        let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, &p)).collect();
+        let neighbours = if p.variant == Variant::Super { neighbour_lists(&self.tracks, &predicted, 1.0) } else { vec![Vec::new(); self.tracks.len()] };
+        let tracks = &self.tracks;
+        let seed = self.seed;
+        let frame = input.frame;
+        let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
+            let t = &tracks[i];
+            let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
+            let init: Vec<State> = (0..p.particles)
+                .map(|s| {
+                    let from = match p.particle_init {
+                        ParticleInit::FromParticles if !t.particles.is_empty() => t.particles[s % t.particles.len()],
+                        _ => t.x,
+                    };
+                    sample(&from, &t.v, &p, &mut rng).0
+                })
+                .collect();
+            if p.variant == Variant::Simple {
+                return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false };
+            }
+            let nbs: Vec<Neighbour> = neighbours[i].iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect();
+            let scale = axis_scale(&t.bbox());
+            let vs_max = (scale * (p.v_max + p.uv_max)).norm();
+            let ctx = SwarmContext {
+                reference: predicted[i],
+                previous: t.x,
+                template: t.template.as_deref(),
+                image: image.as_ref(),
+                neighbours: &nbs,
+                eps_nei: t.bbox().diagonal(),
+                vs_max,
+                layout,
+            };
+            let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
+            let r = optimise(&init, &ctx, &p, &mut prng);
+            Plan { particles: r.particles, gbest: r.gbest, gbest_fh: r.gbest_fh, evidence: r.with_appearance }
+        });
+
+        // 2. Target-oriented cost matrix with a gate, then Hungarian assignment.
+        let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, &p);
+        let matches = assign(self.tracks.len(), dets.len(), &pairs);
+
+        // 3. State updates.
+        let mut det_used = vec![false; dets.len()];
+        let mut matched = vec![None; self.tracks.len()];
+        for &(ti, di) in &matches {
+            matched[ti] = Some(di);
+            det_used[di] = true;
+        }
+        let previous: Vec<State> = self.tracks.iter().map(|t| t.x).collect();
+        let mut feat = Vec::new();
+        for (i, t) in self.tracks.iter_mut().enumerate() {
+            if p.particle_init == ParticleInit::FromParticles {
+                t.particles = plans[i].particles.clone();
+            }
+            match matched[i] {
+                Some(di) => {
+                    let d = &dets[di];
+                    t.strong(&d.bbox, d.score, d.class_id, &p);
+                    if let Some(img) = image.as_ref() {
+                        hog(img, &d.bbox, &layout, &mut feat);
+                        t.template = Some(feat.clone());
+                    }
+                }
+                None => match p.variant {
+                    Variant::Simple => t.weak_simple(&p),
+                    _ => t.weak_swarm(&plans[i].gbest, plans[i].gbest_fh, plans[i].evidence, &p),
+                },
+            }
+        }
+        if p.variant == Variant::Super {
+            // Neighbour states: strong ones at their detection, weak ones at their previous optimum.
+            let nstate: Vec<State> = self.tracks.iter().zip(&previous).map(|(t, prev)| if t.state == TrackState::Strong { t.x } else { *prev }).collect();
+            for i in 0..self.tracks.len() {
+                if self.tracks[i].state != TrackState::Weak {
+                    continue;
+                }
+                let nb = neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, 1.0)
+                    .or_else(|| neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, p.nei_expand));
+                if let Some(nb) = nb {
+                    self.tracks[i].adjust_by_neighbours(&nb, p.sigma_s);
+                }
+            }
+        }
+        for t in self.tracks.iter_mut() {
+            if t.state != TrackState::Weak {
+                continue;
+            }
+            if let Some((w, h)) = image_size {
+                let b = t.bbox();
+                let (mx, my) = (p.border_margin * b.w, p.border_margin * b.h);
+                if b.u < mx || b.v < my || b.u > w - mx || b.v > h - my {
+                    t.age += p.border_age_step;
+                }
+            }
+        }
+        // Expiry (eq. 26) with the dynamic penalty for young tracks.
+        self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
+        // New tracks from unmatched confident detections.
+        for (di, d) in dets.iter().enumerate() {
+            if det_used[di] || d.score < p.new_track_conf {
+                continue;
+            }
+            let mut t = Track::new(self.next_uid, &d.bbox, d.score, d.class_id);
+            self.next_uid += 1;
+            if let Some(img) = image.as_ref() {
+                hog(img, &d.bbox, &layout, &mut feat);
+                t.template = Some(feat.clone());
+            }
+            self.tracks.push(t);
+        }
+
+        // 4. Output policy.
+        let warmup = self.frames_seen <= p.min_hits as u64;
+        let mut out = Vec::new();
+        for t in self.tracks.iter_mut() {
+            let report = match t.state {
+                TrackState::Strong => t.hits >= p.min_hits || t.id.is_some(),
+                TrackState::New => p.min_hits <= 1 || warmup,
+                TrackState::Weak => t.id.is_some() && (t.misses <= p.report_weak_frames || t.recovered),
+            };
+            if !report {
+                continue;
+            }
+            let id = *t.id.get_or_insert_with(|| {
+                let id = self.next_id;
+                self.next_id += 1;
+                id
+            });
+            out.push(TrackOutput { id, bbox: t.bbox(), score: t.score, class_id: t.class_id, state: t.state, age: t.age, penalty: t.pen });
+        }
+        out.sort_by_key(|o| o.id);
+        StepOutput { tracks: out, rejected }
+    }
+}
+
+fn filter_detections(dets: &[Detection], min_conf: f64) -> (Vec<Detection>, usize) {
+    let mut out = Vec::with_capacity(dets.len());
+    let mut rejected = 0;
+    for d in dets {
+        if !d.bbox.is_valid() || !(0.0..=1.0).contains(&d.score) {
+            rejected += 1;
+        } else if d.score >= min_conf {
+            out.push(*d);
+        }
+    }
+    (out, rejected)
+}
+
+/// For each track, the other tracks whose predicted centre lies within `scale` times its
+/// diagonal (the adaptive range epsilon_nei of eq. 29). A sweep over centres sorted by u.
+fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec<usize>> {
+    let n = tracks.len();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| predicted[a][0].total_cmp(&predicted[b][0]).then(a.cmp(&b)));
+    let max_r = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).fold(0.0, f64::max);
+    let mut out = vec![Vec::new(); n];
+    for (k, &i) in order.iter().enumerate() {
+        let r = Bbox::from_state(&predicted[i]).diagonal() * scale;
+        let (ui, vi) = (predicted[i][0], predicted[i][1]);
+        for &j in order[k + 1..].iter() {
+            let du = predicted[j][0] - ui;
+            if du > max_r {
+                break;
+            }
+            let rj = Bbox::from_state(&predicted[j]).diagonal() * scale;
+            let d = (du * du + (predicted[j][1] - vi).powi(2)).sqrt();
+            if d < r {
+                out[i].push(j);
+            }
+            if d < rj {
+                out[j].push(i);
+            }
+        }
+    }
+    for l in out.iter_mut() {
+        l.sort_unstable();
+    }
+    out
+}
+
+fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale: f64) -> Option<Vec<State>> {
+    let r = Bbox::from_state(x).diagonal() * scale;
+    let nb: Vec<State> = states
+        .iter()
+        .enumerate()
+        .filter(|(j, s)| *j != i && tracks[*j].hits > 1 && ((s[0] - x[0]).powi(2) + (s[1] - x[1]).powi(2)).sqrt() < r)
+        .map(|(_, s)| *s)
+        .collect();
+    if nb.is_empty() {
+        None
+    } else {
+        Some(nb)
+    }
+}
+
+/// Admissible pairs with their eq. 21 cost. Detections are swept by centre u so each track only
+/// looks at detections that could overlap or lie within the distance bound.
+fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Vec<Pair> {
+    let mut order: Vec<usize> = (0..dets.len()).collect();
+    order.sort_by(|&a, &b| dets[a].bbox.u.total_cmp(&dets[b].bbox.u).then(a.cmp(&b)));
+    let us: Vec<f64> = order.iter().map(|&k| dets[k].bbox.u).collect();
+    let max_det_diag = dets.iter().map(|d| d.bbox.diagonal()).fold(0.0, f64::max);
+    let mut pairs = Vec::new();
+    for (i, t) in tracks.iter().enumerate() {
+        let pb = Bbox::from_state(&predicted[i]);
+        let spread = plans[i].particles.iter().map(|s| (s[0] - pb.u).abs() + s[2] / 2.0).fold(pb.w / 2.0, f64::max);
+        let reach = spread + pb.diagonal() + max_det_diag;
+        let lo = us.partition_point(|&u| u < pb.u - reach);
+        for &dk in &order[lo..] {
+            let d = &dets[dk];
+            if d.bbox.u > pb.u + reach {
+                break;
+            }
+            let cm = motion_cost(&plans[i].particles, &d.bbox);
+            if cm > p.motion_gate {
+                continue;
+            }
+            let cost = p.lambda_p * cm + p.lambda_d * (1.0 - d.score) + p.lambda_h * t.pen;
+            pairs.push(Pair { track: i, det: dk, cost });
+        }
+    }
+    pairs
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn det(x: f64, y: f64) -> Detection {
+        Detection { bbox: Bbox::from_tlwh(x, y, 20.0, 40.0), score: 0.9, class_id: 1 }
+    }
+
+    #[test]
+    fn keeps_identity_of_a_moving_target() {
+        for v in [Variant::Simple, Variant::Strengthen, Variant::Super] {
+            let mut tr = Tracker::new(Params::for_variant(v), 1).unwrap();
+            let mut ids = Vec::new();
+            for f in 1..=40u64 {
+                let dets = if (15..20).contains(&f) { vec![] } else { vec![det(10.0 + 2.0 * f as f64, 50.0), det(300.0, 50.0 + f as f64)] };
+                let out = tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: None });
+                if f > 5 {
+                    ids.push(out.tracks.iter().map(|t| t.id).collect::<Vec<_>>());
+                }
+            }
+            assert_eq!(ids.first().unwrap(), &vec![1, 2], "{v:?}");
+            assert_eq!(ids.last().unwrap(), &vec![1, 2], "{v:?}");
+        }
+    }
+
+    #[test]
+    fn invalid_detections_are_counted() {
+        let mut tr = Tracker::new(Params::default(), 1).unwrap();
+        let bad = [
+            Detection { bbox: Bbox::from_tlwh(f64::NAN, 0.0, 1.0, 1.0), score: 0.9, class_id: 1 },
+            Detection { bbox: Bbox::from_tlwh(0.0, 0.0, -1.0, 1.0), score: 0.9, class_id: 1 },
+            Detection { bbox: Bbox::from_tlwh(0.0, 0.0, 1.0, 1.0), score: 1.5, class_id: 1 },
+            det(0.0, 0.0),
+        ];
+        let out = tr.step(&FrameInput { frame: 1, detections: &bad, image: None, image_size: None });
+        assert_eq!(out.rejected, 3);
+        assert_eq!(tr.tracks().len(), 1);
+    }
+}
