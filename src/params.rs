@@ -116,6 +116,14 @@ pub struct Params {
     pub uv_max: f64,
     /// V^max per axis as a fraction of the box size per frame: the velocity clamp.
     pub v_max: f64,
+    /// Frames of match history over which a track's measured velocity is taken (the
+    /// displacement from the oldest kept match), before the paper's smoothing
+    /// V_t = (V_t + V_{t-1}) / 2. One frame is the paper's literal rule; detector jitter makes it
+    /// too noisy to carry a target through a gap.
+    pub velocity_window: usize,
+    /// Share of the measured size velocity (dw, dh) that is kept. Partly occluded detections
+    /// shrink and grow from frame to frame, so extrapolating size over a gap mostly adds error.
+    pub size_velocity: f64,
     /// lambda_p: weight of the particle motion cost in eq. 21.
     pub lambda_p: f64,
     /// lambda_d: weight of the detection confidence in eq. 21.
@@ -123,8 +131,13 @@ pub struct Params {
     /// lambda_h: weight of the track penalty in eq. 21. lambda_p + lambda_d + lambda_h = 1.
     pub lambda_h: f64,
     /// The gate: a track-detection pair whose motion cost (the mean C_m over particles, eq. 30)
-    /// is above this stays unmatched.
+    /// is above this stays unmatched. C_m grows roughly with the square of the offset in box
+    /// widths, so 0.05 admits about half a width; 0.1 and 0.2 let crowded MOT17 scenes swap ids.
     pub motion_gate: f64,
+    /// How the gate widens for a track that has gone unmatched: the gate is
+    /// `motion_gate * (1 + gate_growth * misses)`, capped at 1. The longer a target is unseen,
+    /// the further it may be from where the motion model put it.
+    pub gate_growth: f64,
     /// Minimum detection confidence for a detection to start a new track.
     pub new_track_conf: f64,
     /// Detections below this confidence are ignored altogether.
@@ -143,6 +156,8 @@ pub struct Params {
     /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25).
     pub rho_re: f64,
     /// Maximum age (partial_max): a weak track expires when its age reaches this (eq. 26).
+    /// 60 frames (2 s at 30 fps) carries pedestrians through MOT17 occlusions; 30 lost ids
+    /// that came back, 90 added false continuations.
     pub max_age: u32,
     /// Dynamic penalty: a track confirmed by fewer matches than this lives at most
     /// `young_max_age` frames as a weak track.
@@ -160,7 +175,8 @@ pub struct Params {
     pub report_weak_frames: u32,
     /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
     pub nei_expand: f64,
-    /// sigma_s: step of the neighbour adjustment (eq. 31).
+    /// sigma_s: step of the neighbour adjustment (eq. 31), applied every weak frame, so it
+    /// compounds: 0.05 pulled occluded pedestrians onto their neighbours; 0.01 helps on TUD.
     pub sigma_s: f64,
     /// HoG grid: cells across and down a box, and orientation bins.
     pub hog_cells: (usize, usize),
@@ -197,10 +213,13 @@ impl Params {
             ux_max: 0.05,
             uv_max: 0.02,
             v_max: 0.25,
+            velocity_window: 10,
+            size_velocity: 0.0,
             lambda_p: 0.6,
             lambda_d: 0.2,
             lambda_h: 0.2,
-            motion_gate: 0.5,
+            motion_gate: 0.05,
+            gate_growth: 0.05,
             new_track_conf: 0.5,
             min_conf: 0.0,
             lambda_s: 0.5,
@@ -209,7 +228,7 @@ impl Params {
             sigma_i: 0.2,
             xi_p: 0.5,
             rho_re: 0.8,
-            max_age: 30,
+            max_age: 60,
             young_hits: 3,
             young_max_age: 3,
             min_hits: 2,
@@ -217,7 +236,7 @@ impl Params {
             border_age_step: 2,
             report_weak_frames: 5,
             nei_expand: 2.0,
-            sigma_s: 0.05,
+            sigma_s: 0.01,
             hog_cells: (4, 8),
             hog_bins: 9,
             hog_samples: 3,
@@ -255,6 +274,7 @@ impl Params {
             ("xi_p", self.xi_p),
             ("rho_re", self.rho_re),
             ("sigma_s", self.sigma_s),
+            ("size_velocity", self.size_velocity),
         ];
         for (f, v) in unit {
             if !(0.0..=1.0).contains(&v) {
@@ -271,6 +291,7 @@ impl Params {
             ("uv_max", self.uv_max),
             ("v_max", self.v_max),
             ("border_margin", self.border_margin),
+            ("gate_growth", self.gate_growth),
         ];
         for (f, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {
@@ -296,6 +317,9 @@ impl Params {
         }
         if self.pso_iterations > 100 {
             return err("pso_iterations", format!("{} is not in 0..=100", self.pso_iterations));
+        }
+        if self.velocity_window == 0 || self.velocity_window > 100 {
+            return err("velocity_window", format!("{} is not in 1..=100", self.velocity_window));
         }
         if self.max_age == 0 {
             return err("max_age", "must be >= 1".into());

@@ -42,6 +42,10 @@ pub struct Track {
     pub score: f64,
     /// The last matched detection.
     pub last_det: State,
+    /// Recent matches (frame step count, detection), oldest first, for the measured velocity.
+    pub history: std::collections::VecDeque<(u64, State)>,
+    /// Steps lived, the clock of `history`.
+    pub steps: u64,
     /// HoG template from the last match with a frame.
     pub template: Option<Vec<f32>>,
     /// Particles kept for `ParticleInit::FromParticles`.
@@ -67,6 +71,8 @@ impl Track {
             class_id,
             score,
             last_det: x,
+            history: std::collections::VecDeque::from([(0, x)]),
+            steps: 0,
             template: None,
             particles: Vec::new(),
             recovered: false,
@@ -83,10 +89,16 @@ impl Track {
     /// velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
     pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
         let d = det.state();
-        let gap = (self.misses + 1) as f64;
-        let measured = (d - self.last_det) / gap;
+        while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity_window as u64 {
+            self.history.pop_front();
+        }
+        let (t0, d0) = self.history[0];
+        let mut measured = (d - d0) / ((self.steps - t0).max(1) as f64);
+        measured[2] *= p.size_velocity;
+        measured[3] *= p.size_velocity;
         let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
         self.v = clamp(&v, &(axis_scale(det) * p.v_max));
+        self.history.push_back((self.steps, d));
         self.x = d;
         self.last_det = d;
         self.pen = 0.0;
@@ -110,13 +122,17 @@ impl Track {
         self.recovered = false;
     }
 
-    /// Strengthen's and Super's weak update (eqs. 24, 25): the state becomes the swarm's global
-    /// best; penalty and age move by sign(rho_re - f_g^h), with
+    /// Strengthen's and Super's weak update (eqs. 24, 25): the state follows the swarm's global
+    /// best, trusted by its history fitness: X^w = X_pred + f_g^h (X_g - X_pred), where X_pred is
+    /// the motion model's mean. Penalty and age move by sign(rho_re - f_g^h), with
     /// Delta_pen = rho_max (2 - f_g^h) / partial_max. Without appearance evidence (no frame or no
-    /// template) the fitness says nothing about whether the target is still there, so the track
-    /// ages as if unrecovered.
+    /// template) the fitness says nothing about whether the target is still there: the state
+    /// stays on the motion model's mean (a best particle then is only noise, and following it
+    /// makes the track random-walk away) and the track ages as if unrecovered.
     pub fn weak_swarm(&mut self, gbest: &State, fh: f64, evidence: bool, p: &Params) {
-        self.x = *gbest;
+        let pred = predict(&self.x, &self.v, p);
+        let trust = if evidence { fh.clamp(0.0, 1.0) } else { 0.0 };
+        self.x = pred + (gbest - pred) * trust;
         self.x[2] = self.x[2].max(1.0);
         self.x[3] = self.x[3].max(1.0);
         let s: i32 = if !evidence || fh < p.rho_re {

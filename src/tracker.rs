@@ -218,6 +218,7 @@ impl Tracker {
         let previous: Vec<State> = self.tracks.iter().map(|t| t.x).collect();
         let mut feat = Vec::new();
         for (i, t) in self.tracks.iter_mut().enumerate() {
+            t.steps += 1;
             if p.particle_init == ParticleInit::FromParticles {
                 t.particles = plans[i].particles.clone();
             }
@@ -374,6 +375,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
         let pb = Bbox::from_state(&predicted[i]);
         let spread = plans[i].particles.iter().map(|s| (s[0] - pb.u).abs() + s[2] / 2.0).fold(pb.w / 2.0, f64::max);
         let reach = spread + pb.diagonal() + max_det_diag;
+        let gate = (p.motion_gate * (1.0 + p.gate_growth * t.misses as f64)).min(1.0);
         let lo = us.partition_point(|&u| u < pb.u - reach);
         for &dk in &order[lo..] {
             let d = &dets[dk];
@@ -381,7 +383,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
                 break;
             }
             let cm = motion_cost(&plans[i].particles, &d.bbox);
-            if cm > p.motion_gate {
+            if cm > gate {
                 continue;
             }
             let cost = p.lambda_p * cm + p.lambda_d * (1.0 - d.score) + p.lambda_h * t.pen;

@@ -1,1 +1,46 @@
-fn main(){}
+//! `gentrack`: run the tracker on MOTChallenge files, score results, make synthetic scenes.
+
+mod eval;
+mod files;
+mod sim;
+mod track;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "gentrack", version, about = "GenTrack multi-object tracker")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Track a detection file and write MOTChallenge results.
+    Track(track::Args),
+    /// Score a result file against ground truth (TrackEval semantics).
+    Eval(eval::Args),
+    /// Generate a synthetic sequence with ground truth and noisy detections.
+    Sim(sim::Args),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Track(a) => track::run(a),
+        Cmd::Eval(a) => eval::run(a),
+        Cmd::Sim(a) => sim::run(a),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gentrack: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

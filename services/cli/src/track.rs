@@ -1,0 +1,189 @@
+//! `gentrack track`: detections in, MOTChallenge results out, with per-frame step statistics.
+
+use crate::files;
+use anyhow::{anyhow, bail, Context, Result};
+use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
+use hdrhistogram::Histogram;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Detections: MOT det.txt or CSV with header Frame,X_UL,Y_UL,W,H,PDET.
+    #[arg(long)]
+    det: PathBuf,
+    /// Results file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// simple, strengthen or super.
+    #[arg(long, default_value = "super")]
+    variant: Variant,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads for particle sampling and PSO (results do not depend on it).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Folder of frames named by frame number (000001.jpg, .png, .ppm or .pgm; or img1/ inside).
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// Write step-time statistics as JSON here.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Override a parameter, NAME=VALUE (repeatable), e.g. --set max_age=40.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
+}
+
+/// Applies `NAME=VALUE` overrides to the numeric fields of `p`.
+pub fn apply_overrides(p: &mut Params, sets: &[String]) -> Result<()> {
+    for s in sets {
+        let (k, v) = s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected NAME=VALUE"))?;
+        let f = || v.parse::<f64>().map_err(|_| anyhow!("--set {k}: '{v}' is not a number"));
+        let u = || v.parse::<u32>().map_err(|_| anyhow!("--set {k}: '{v}' is not a whole number"));
+        match k {
+            "particles" => p.particles = u()? as usize,
+            "pso_iterations" => p.pso_iterations = u()? as usize,
+            "eta" => p.eta = f()?,
+            "phi_p" => p.phi_p = f()?,
+            "phi_g" => p.phi_g = f()?,
+            "pso_step_max" => p.pso_step_max = f()?,
+            "sigma_0" => p.sigma_0 = f()?,
+            "eps_x" => p.eps_x = f()?,
+            "eps_v" => p.eps_v = f()?,
+            "lambda_x" => p.lambda_x = f()?,
+            "lambda_v" => p.lambda_v = f()?,
+            "ux_max" => p.ux_max = f()?,
+            "uv_max" => p.uv_max = f()?,
+            "v_max" => p.v_max = f()?,
+            "velocity_window" => p.velocity_window = u()? as usize,
+            "size_velocity" => p.size_velocity = f()?,
+            "lambda_p" => p.lambda_p = f()?,
+            "lambda_d" => p.lambda_d = f()?,
+            "lambda_h" => p.lambda_h = f()?,
+            "motion_gate" => p.motion_gate = f()?,
+            "gate_growth" => p.gate_growth = f()?,
+            "new_track_conf" => p.new_track_conf = f()?,
+            "min_conf" => p.min_conf = f()?,
+            "lambda_s" => p.lambda_s = f()?,
+            "sigma_h" => p.sigma_h = f()?,
+            "sigma_p" => p.sigma_p = f()?,
+            "sigma_i" => p.sigma_i = f()?,
+            "xi_p" => p.xi_p = f()?,
+            "rho_re" => p.rho_re = f()?,
+            "max_age" => p.max_age = u()?,
+            "young_hits" => p.young_hits = u()?,
+            "young_max_age" => p.young_max_age = u()?,
+            "min_hits" => p.min_hits = u()?,
+            "border_margin" => p.border_margin = f()?,
+            "border_age_step" => p.border_age_step = u()?,
+            "report_weak_frames" => p.report_weak_frames = u()?,
+            "nei_expand" => p.nei_expand = f()?,
+            "sigma_s" => p.sigma_s = f()?,
+            "resample" => {
+                p.resample = match v {
+                    "global" => gentrack::Resample::Global,
+                    "discard" => gentrack::Resample::Discard,
+                    _ => bail!("--set resample: '{v}' is not global or discard"),
+                }
+            }
+            "particle_init" => {
+                p.particle_init = match v {
+                    "optimum" => gentrack::ParticleInit::FromOptimum,
+                    "particles" => gentrack::ParticleInit::FromParticles,
+                    _ => bail!("--set particle_init: '{v}' is not optimum or particles"),
+                }
+            }
+            _ => bail!("--set {k}: unknown parameter"),
+        }
+    }
+    Ok(())
+}
+
+struct Frame {
+    data: Vec<u8>,
+    width: usize,
+    height: usize,
+    format: PixelFormat,
+}
+
+fn load_frame(dir: &Path, frame: u64) -> Result<Option<Frame>> {
+    for sub in ["", "img1"] {
+        for ext in ["jpg", "png", "ppm", "pgm"] {
+            let p = dir.join(sub).join(format!("{frame:06}.{ext}"));
+            if p.is_file() {
+                let img = image::open(&p).with_context(|| format!("{}: cannot decode image", p.display()))?;
+                let (w, h) = (img.width() as usize, img.height() as usize);
+                return Ok(Some(match img {
+                    image::DynamicImage::ImageLuma8(g) => Frame { data: g.into_raw(), width: w, height: h, format: PixelFormat::Gray8 },
+                    other => Frame { data: other.into_rgb8().into_raw(), width: w, height: h, format: PixelFormat::Rgb8 },
+                }));
+            }
+        }
+    }
+    Ok(None)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let dets = files::read_detections(&a.det)?;
+    let info = files::seqinfo_near(&a.det)?;
+    let mut params = Params::for_variant(a.variant);
+    apply_overrides(&mut params, &a.set)?;
+    let mut tracker = Tracker::new(params, a.seed).map_err(|e| anyhow!("{e}"))?;
+    if let Some(d) = &a.frames {
+        if !d.is_dir() {
+            bail!("{}: not a folder of frames", d.display());
+        }
+    }
+    let n = (dets.len() as u64).max(info.length.unwrap_or(0));
+    let size = match (info.width, info.height) {
+        (Some(w), Some(h)) => Some((w, h)),
+        _ => None,
+    };
+    let fan = Threads(a.threads.max(1));
+    let mut hist = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds");
+    let mut out = String::new();
+    let tty = std::io::stderr().is_terminal();
+    let mut rejected = 0usize;
+    let empty = Vec::new();
+    for f in 1..=n {
+        let frame = match &a.frames {
+            Some(d) => load_frame(d, f)?,
+            None => None,
+        };
+        let image = match &frame {
+            Some(fr) => Some(ImageView::new(&fr.data, fr.width, fr.height, fr.width * fr.format.bytes_per_pixel(), fr.format).map_err(|e| anyhow!("frame {f}: {e}"))?),
+            None => None,
+        };
+        let d = dets.get((f - 1) as usize).unwrap_or(&empty);
+        let t0 = Instant::now();
+        let r = tracker.step_with(&FrameInput { frame: f, detections: d, image, image_size: size }, &fan);
+        let dt = t0.elapsed().as_nanos() as u64;
+        hist.record(dt.max(1)).ok();
+        rejected += r.rejected;
+        gentrack::mot::format_results(f, &r.tracks, &mut out);
+        if tty && (f % 25 == 0 || f == n) {
+            let w = 40usize;
+            let k = (f as usize * w) / n as usize;
+            eprint!("\r[{}{}] {f}/{n} frames", "#".repeat(k), ".".repeat(w - k));
+            if f == n {
+                eprintln!();
+            }
+        }
+    }
+    if rejected > 0 {
+        eprintln!("gentrack: {}: {rejected} invalid detections rejected (non-finite, non-positive size or score outside [0, 1])", a.det.display());
+    }
+    std::fs::write(&a.out, out).with_context(|| format!("{}: cannot write", a.out.display()))?;
+    if let Some(s) = &a.stats {
+        let us = |q: f64| hist.value_at_quantile(q) as f64 / 1000.0;
+        let j = serde_json::json!({
+            "frames": n,
+            "step_us": { "mean": hist.mean() / 1000.0, "p50": us(0.5), "p90": us(0.9), "p99": us(0.99), "max": hist.max() as f64 / 1000.0 }
+        });
+        let mut f = std::fs::File::create(s).with_context(|| format!("{}: cannot write", s.display()))?;
+        writeln!(f, "{}", serde_json::to_string_pretty(&j)?)?;
+    }
+    Ok(())
+}
