@@ -370,17 +370,34 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
     order.sort_by(|&a, &b| dets[a].bbox.u.total_cmp(&dets[b].bbox.u).then(a.cmp(&b)));
     let us: Vec<f64> = order.iter().map(|&k| dets[k].bbox.u).collect();
     let max_det_diag = dets.iter().map(|d| d.bbox.diagonal()).fold(0.0, f64::max);
+    let max_det_w = dets.iter().map(|d| d.bbox.w).fold(0.0, f64::max);
+    let max_det_h = dets.iter().map(|d| d.bbox.h).fold(0.0, f64::max);
     let mut pairs = Vec::new();
     for (i, t) in tracks.iter().enumerate() {
         let pb = Bbox::from_state(&predicted[i]);
-        let spread = plans[i].particles.iter().map(|s| (s[0] - pb.u).abs() + s[2] / 2.0).fold(pb.w / 2.0, f64::max);
-        let reach = spread + pb.diagonal() + max_det_diag;
         let gate = (p.motion_gate * (1.0 + p.gate_growth * t.misses as f64)).min(1.0);
-        let lo = us.partition_point(|&u| u < pb.u - reach);
+        // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
+        // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
+        let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
+        for s in &plans[i].particles {
+            let b = Bbox::from_state(s);
+            su = su.max((b.u - pb.u).abs());
+            sv = sv.max((b.v - pb.v).abs());
+            mw = mw.max(b.w);
+            mh = mh.max(b.h);
+            md = md.max(b.diagonal());
+        }
+        let far = gate * (md + max_det_diag);
+        let reach_u = su + ((mw + max_det_w) / 2.0).max(far);
+        let reach_v = sv + ((mh + max_det_h) / 2.0).max(far);
+        let lo = us.partition_point(|&u| u < pb.u - reach_u);
         for &dk in &order[lo..] {
             let d = &dets[dk];
-            if d.bbox.u > pb.u + reach {
+            if d.bbox.u > pb.u + reach_u {
                 break;
+            }
+            if (d.bbox.v - pb.v).abs() > reach_v {
+                continue;
             }
             let cm = motion_cost(&plans[i].particles, &d.bbox);
             if cm > gate {

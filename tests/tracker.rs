@@ -1,0 +1,116 @@
+//! Integration tests of the core on data the project makes itself: determinism across thread
+//! counts, accuracy on synthetic scenes (motion-only and with rendered frames), and the
+//! evaluator against TrackEval values on committed fixtures.
+
+use gentrack::eval::{evaluate_sequence, Benchmark, Metrics};
+use gentrack::mot::{format_results, parse_rows, Row};
+use gentrack::sim::{generate, render, Scene, Sequence};
+use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
+
+fn gt_rows(seq: &Sequence) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for (k, f) in seq.frames.iter().enumerate() {
+        for g in &f.gt {
+            rows.push(Row { frame: k as u64 + 1, id: g.id as i64, tlwh: g.bbox.to_tlwh(), conf: 1.0, class: g.class_id, visibility: g.visibility });
+        }
+    }
+    rows
+}
+
+/// Tracks `seq` and returns the MOT result text; `frames` renders and passes every frame.
+fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool) -> String {
+    let mut t = Tracker::new(Params::for_variant(variant), seed).unwrap();
+    let mut out = String::new();
+    let mut buf = Vec::new();
+    for (k, f) in seq.frames.iter().enumerate() {
+        let image = if frames {
+            render(seq, k, &mut buf);
+            Some(ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap())
+        } else {
+            None
+        };
+        let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: Some((seq.width as f64, seq.height as f64)) };
+        let r = t.step_with(&input, &Threads(threads));
+        format_results(k as u64 + 1, &r.tracks, &mut out);
+    }
+    out
+}
+
+fn score(seq: &Sequence, res: &str) -> Metrics {
+    let rows = parse_rows(res, 6).unwrap();
+    evaluate_sequence(&gt_rows(seq), &rows, seq.frames.len() as u64, Benchmark::Mot15).unwrap().metrics()
+}
+
+#[test]
+fn same_seed_same_tracks_for_any_thread_count() {
+    let seq = generate(Scene::Crowd, 120, 5);
+    for v in [Variant::Simple, Variant::Strengthen, Variant::Super] {
+        let one = run(&seq, v, 9, 1, false);
+        assert!(!one.is_empty());
+        assert_eq!(one, run(&seq, v, 9, 2, false), "{v:?} 2 threads");
+        assert_eq!(one, run(&seq, v, 9, 4, false), "{v:?} 4 threads");
+    }
+    let other = run(&seq, Variant::Super, 10, 1, false);
+    assert_ne!(run(&seq, Variant::Super, 9, 1, false), other, "the seed must matter");
+}
+
+#[test]
+fn appearance_path_is_deterministic_across_threads() {
+    let seq = generate(Scene::Barn, 40, 2);
+    let one = run(&seq, Variant::Super, 3, 1, true);
+    assert_eq!(one, run(&seq, Variant::Super, 3, 3, true));
+}
+
+// Accuracy floors: the values measured when these were written (bench/README.md) minus a
+// margin of about three points, so a real regression fails and noise does not.
+#[test]
+fn accuracy_on_sim_crowd() {
+    let seq = generate(Scene::Crowd, 300, 21);
+    let m = score(&seq, &run(&seq, Variant::Super, 0, 1, false));
+    eprintln!("crowd super: {m:?}");
+    assert!(m.hota >= CROWD_HOTA - 3.0, "HOTA {}", m.hota);
+    assert!(m.idf1 >= CROWD_IDF1 - 3.0, "IDF1 {}", m.idf1);
+}
+
+#[test]
+fn accuracy_on_sim_barn_with_frames() {
+    let seq = generate(Scene::Barn, 200, 22);
+    let m = score(&seq, &run(&seq, Variant::Super, 0, 1, true));
+    eprintln!("barn super with frames: {m:?}");
+    assert!(m.hota >= BARN_HOTA - 3.0, "HOTA {}", m.hota);
+    assert!(m.idf1 >= BARN_IDF1 - 3.0, "IDF1 {}", m.idf1);
+}
+
+const CROWD_HOTA: f64 = 81.2;
+const CROWD_IDF1: f64 = 94.7;
+const BARN_HOTA: f64 = 77.5;
+const BARN_IDF1: f64 = 90.0;
+
+#[test]
+fn evaluator_matches_trackeval_on_fixtures() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/eval");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let d = e.unwrap().path();
+        let name = d.file_name().unwrap().to_string_lossy().to_string();
+        let read = |f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+        let bench: Benchmark = read("benchmark").trim().parse().unwrap();
+        let gt = parse_rows(&read("gt.txt"), 7).unwrap();
+        let res = parse_rows(&read("res.txt"), 6).unwrap();
+        let len: u64 = read("seqinfo.ini").lines().find_map(|l| l.strip_prefix("seqLength=")).unwrap().trim().parse().unwrap();
+        let m = evaluate_sequence(&gt, &res, len, bench).unwrap().metrics();
+        let tsv = read("trackeval.tsv");
+        let mut lines = tsv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split('\t').collect();
+        let row: Vec<&str> = lines.find(|l| l.split('\t').nth(1) == Some(name.as_str())).unwrap().split('\t').collect();
+        let get = |k: &str| -> f64 { row[header.iter().position(|h| *h == k).unwrap()].parse().unwrap() };
+        for (k, v) in [("HOTA", m.hota), ("DetA", m.deta), ("AssA", m.assa), ("MOTA", m.mota), ("IDF1", m.idf1), ("ATA", m.ata)] {
+            assert!((v - 100.0 * get(k)).abs() <= 0.05, "{name} {k}: {v} vs {}", 100.0 * get(k));
+        }
+        assert_eq!(m.idsw as f64, get("IDSW"), "{name} IDSW");
+        assert_eq!(m.fp as f64, get("CLR_FP"), "{name} FP");
+        assert_eq!(m.fn_ as f64, get("CLR_FN"), "{name} FN");
+        n += 1;
+    }
+    assert!(n >= 5, "fixtures missing: {n}");
+}
