@@ -42,9 +42,14 @@ impl fmt::Display for ImageError {
         match self {
             ImageError::Empty => write!(f, "image has zero width or height"),
             ImageError::StrideTooSmall { stride, row_bytes } => {
-                write!(f, "stride {stride} is smaller than a row of {row_bytes} bytes")
+                write!(
+                    f,
+                    "stride {stride} is smaller than a row of {row_bytes} bytes"
+                )
             }
-            ImageError::TooShort { needed, got } => write!(f, "image buffer has {got} bytes, needs {needed}"),
+            ImageError::TooShort { needed, got } => {
+                write!(f, "image buffer has {got} bytes, needs {needed}")
+            }
         }
     }
 }
@@ -63,7 +68,13 @@ pub struct ImageView<'a> {
 
 impl<'a> ImageView<'a> {
     /// Wraps `data`; checks that the size, stride and format fit the buffer.
-    pub fn new(data: &'a [u8], width: usize, height: usize, stride: usize, format: PixelFormat) -> Result<Self, ImageError> {
+    pub fn new(
+        data: &'a [u8],
+        width: usize,
+        height: usize,
+        stride: usize,
+        format: PixelFormat,
+    ) -> Result<Self, ImageError> {
         if width == 0 || height == 0 {
             return Err(ImageError::Empty);
         }
@@ -73,9 +84,18 @@ impl<'a> ImageView<'a> {
         }
         let needed = stride * (height - 1) + row_bytes;
         if data.len() < needed {
-            return Err(ImageError::TooShort { needed, got: data.len() });
+            return Err(ImageError::TooShort {
+                needed,
+                got: data.len(),
+            });
         }
-        Ok(ImageView { data, width, height, stride, format })
+        Ok(ImageView {
+            data,
+            width,
+            height,
+            stride,
+            format,
+        })
     }
 
     /// Width in pixels.
@@ -97,10 +117,14 @@ impl<'a> ImageView<'a> {
         match self.format {
             PixelFormat::Gray8 => self.data[i] as f32,
             PixelFormat::Rgb8 => {
-                0.299 * self.data[i] as f32 + 0.587 * self.data[i + 1] as f32 + 0.114 * self.data[i + 2] as f32
+                0.299 * self.data[i] as f32
+                    + 0.587 * self.data[i + 1] as f32
+                    + 0.114 * self.data[i + 2] as f32
             }
             PixelFormat::Bgr8 => {
-                0.114 * self.data[i] as f32 + 0.587 * self.data[i + 1] as f32 + 0.299 * self.data[i + 2] as f32
+                0.114 * self.data[i] as f32
+                    + 0.587 * self.data[i + 1] as f32
+                    + 0.299 * self.data[i + 2] as f32
             }
         }
     }
@@ -205,7 +229,12 @@ mod tests {
     use super::*;
 
     fn layout() -> HogLayout {
-        HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 }
+        HogLayout {
+            cells_x: 4,
+            cells_y: 8,
+            bins: 9,
+            samples: 3,
+        }
     }
 
     fn stripes(w: usize, h: usize, vertical: bool) -> Vec<u8> {
@@ -222,10 +251,22 @@ mod tests {
     #[test]
     fn view_checks_buffer() {
         let d = vec![0u8; 10];
-        assert_eq!(ImageView::new(&d, 4, 3, 4, PixelFormat::Gray8).unwrap_err(), ImageError::TooShort { needed: 12, got: 10 });
-        assert!(matches!(ImageView::new(&d, 4, 2, 3, PixelFormat::Gray8), Err(ImageError::StrideTooSmall { .. })));
+        assert_eq!(
+            ImageView::new(&d, 4, 3, 4, PixelFormat::Gray8).unwrap_err(),
+            ImageError::TooShort {
+                needed: 12,
+                got: 10
+            }
+        );
+        assert!(matches!(
+            ImageView::new(&d, 4, 2, 3, PixelFormat::Gray8),
+            Err(ImageError::StrideTooSmall { .. })
+        ));
         assert!(ImageView::new(&d, 4, 2, 4, PixelFormat::Gray8).is_ok());
-        assert_eq!(ImageView::new(&d, 0, 2, 4, PixelFormat::Gray8).unwrap_err(), ImageError::Empty);
+        assert_eq!(
+            ImageView::new(&d, 0, 2, 4, PixelFormat::Gray8).unwrap_err(),
+            ImageError::Empty
+        );
     }
 
     #[test]

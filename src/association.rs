@@ -61,7 +61,11 @@ pub fn assign(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Vec<(usize, usi
             parent[a.max(b)] = a.min(b);
         }
     }
-    let mut group_of_pair: Vec<(usize, usize)> = pairs.iter().enumerate().map(|(k, p)| (find(&mut parent, p.track), k)).collect();
+    let mut group_of_pair: Vec<(usize, usize)> = pairs
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (find(&mut parent, p.track), k))
+        .collect();
     group_of_pair.sort_unstable();
     let mut out = Vec::new();
     let mut start = 0;
@@ -71,7 +75,10 @@ pub fn assign(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Vec<(usize, usi
         while end < group_of_pair.len() && group_of_pair[end].0 == root {
             end += 1;
         }
-        let group: Vec<&Pair> = group_of_pair[start..end].iter().map(|&(_, k)| &pairs[k]).collect();
+        let group: Vec<&Pair> = group_of_pair[start..end]
+            .iter()
+            .map(|&(_, k)| &pairs[k])
+            .collect();
         solve_group(&group, &mut out);
         start = end;
     }
@@ -116,13 +123,24 @@ mod tests {
     fn total(pairs: &[Pair], n_tracks: usize, m: &[(usize, usize)]) -> f64 {
         let mut t = (n_tracks - m.len()) as f64 * UNMATCHED_COST;
         for (a, b) in m {
-            t += pairs.iter().find(|p| p.track == *a && p.det == *b).unwrap().cost;
+            t += pairs
+                .iter()
+                .find(|p| p.track == *a && p.det == *b)
+                .unwrap()
+                .cost;
         }
         t
     }
 
     fn brute(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> f64 {
-        fn rec(i: usize, n_tracks: usize, used: &mut Vec<bool>, pairs: &[Pair], acc: f64, best: &mut f64) {
+        fn rec(
+            i: usize,
+            n_tracks: usize,
+            used: &mut Vec<bool>,
+            pairs: &[Pair],
+            acc: f64,
+            best: &mut f64,
+        ) {
             if i == n_tracks {
                 *best = best.min(acc);
                 return;

@@ -17,6 +17,9 @@
 //! }
 //! ```
 
+// Index loops over parallel arrays (per-threshold counters, matrix rows) read better than zips.
+#![allow(clippy::needless_range_loop)]
+
 pub mod appearance;
 pub mod association;
 pub mod eval;
@@ -35,4 +38,6 @@ pub use appearance::{ImageView, PixelFormat};
 pub use geometry::{Bbox, State};
 pub use params::{ParamError, Params, ParticleInit, Resample, Variant};
 pub use track::TrackState;
-pub use tracker::{Detection, Fanout, FrameInput, Sequential, StepOutput, Threads, TrackOutput, Tracker};
+pub use tracker::{
+    Detection, Fanout, FrameInput, Sequential, StepOutput, Threads, TrackOutput, Tracker,
+};

@@ -38,7 +38,9 @@ impl std::str::FromStr for Variant {
             "simple" => Ok(Variant::Simple),
             "strengthen" => Ok(Variant::Strengthen),
             "super" => Ok(Variant::Super),
-            o => Err(format!("unknown variant '{o}' (expected simple, strengthen or super)")),
+            o => Err(format!(
+                "unknown variant '{o}' (expected simple, strengthen or super)"
+            )),
         }
     }
 }
@@ -303,38 +305,68 @@ impl Params {
         }
         let sum = self.lambda_p + self.lambda_d + self.lambda_h;
         if (sum - 1.0).abs() > 1e-6 {
-            return err("lambda_p", format!("lambda_p + lambda_d + lambda_h = {sum}, must be 1"));
+            return err(
+                "lambda_p",
+                format!("lambda_p + lambda_d + lambda_h = {sum}, must be 1"),
+            );
         }
         let sum = self.sigma_h + self.sigma_p + self.sigma_i;
         if (sum - 1.0).abs() > 1e-6 {
-            return err("sigma_h", format!("sigma_h + sigma_p + sigma_i = {sum}, must be 1"));
+            return err(
+                "sigma_h",
+                format!("sigma_h + sigma_p + sigma_i = {sum}, must be 1"),
+            );
         }
         if self.lambda_p <= 0.0 {
             return err("lambda_p", "must be > 0".into());
         }
         if self.particles == 0 || self.particles > 1024 {
-            return err("particles", format!("{} is not in 1..=1024", self.particles));
+            return err(
+                "particles",
+                format!("{} is not in 1..=1024", self.particles),
+            );
         }
         if self.pso_iterations > 100 {
-            return err("pso_iterations", format!("{} is not in 0..=100", self.pso_iterations));
+            return err(
+                "pso_iterations",
+                format!("{} is not in 0..=100", self.pso_iterations),
+            );
         }
         if self.velocity_window == 0 || self.velocity_window > 100 {
-            return err("velocity_window", format!("{} is not in 1..=100", self.velocity_window));
+            return err(
+                "velocity_window",
+                format!("{} is not in 1..=100", self.velocity_window),
+            );
         }
         if self.max_age == 0 {
             return err("max_age", "must be >= 1".into());
         }
         if self.young_max_age == 0 || self.young_max_age > self.max_age {
-            return err("young_max_age", format!("{} is not in 1..=max_age", self.young_max_age));
+            return err(
+                "young_max_age",
+                format!("{} is not in 1..=max_age", self.young_max_age),
+            );
         }
-        if self.hog_cells.0 == 0 || self.hog_cells.1 == 0 || self.hog_cells.0 * self.hog_cells.1 > 256 {
-            return err("hog_cells", format!("{:?} must be positive with at most 256 cells", self.hog_cells));
+        if self.hog_cells.0 == 0
+            || self.hog_cells.1 == 0
+            || self.hog_cells.0 * self.hog_cells.1 > 256
+        {
+            return err(
+                "hog_cells",
+                format!(
+                    "{:?} must be positive with at most 256 cells",
+                    self.hog_cells
+                ),
+            );
         }
         if self.hog_bins < 2 || self.hog_bins > 36 {
             return err("hog_bins", format!("{} is not in 2..=36", self.hog_bins));
         }
         if self.hog_samples == 0 || self.hog_samples > 16 {
-            return err("hog_samples", format!("{} is not in 1..=16", self.hog_samples));
+            return err(
+                "hog_samples",
+                format!("{} is not in 1..=16", self.hog_samples),
+            );
         }
         Ok(())
     }
@@ -365,11 +397,20 @@ mod tests {
 
     #[test]
     fn out_of_range_is_named() {
-        let p = Params { eta: 1.5, ..Params::default() };
+        let p = Params {
+            eta: 1.5,
+            ..Params::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "eta");
-        let p = Params { lambda_d: 0.5, ..Params::default() };
+        let p = Params {
+            lambda_d: 0.5,
+            ..Params::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "lambda_p");
-        let p = Params { phi_g: f64::NAN, ..Params::default() };
+        let p = Params {
+            phi_g: f64::NAN,
+            ..Params::default()
+        };
         assert_eq!(p.validate().unwrap_err().field, "phi_g");
     }
 

@@ -1,1 +1,156 @@
-fn main(){}
+//! Per-frame step time of the tracker core.
+//!
+//! - `mot17_04/<variant>`: MOT17-04 public FRCNN detections, one thread, no frames (read from
+//!   ../shared/data when present, otherwise the group is skipped with a message).
+//! - `sim_crowd/<variant>`: the synthetic crowd scene (always available).
+//! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG.
+//! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500.
+//!
+//! Each benchmark replays a whole sequence per iteration batch and reports time per frame
+//! (throughput in elements = frames). A correctness check runs before timing.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use gentrack::mot::parse_detections;
+use gentrack::sim::{generate, render, Scene};
+use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
+use std::hint::black_box;
+use std::time::Duration;
+
+const VARIANTS: [Variant; 3] = [Variant::Simple, Variant::Strengthen, Variant::Super];
+
+fn replay(frames: &[Vec<Detection>], variant: Variant, size: Option<(f64, f64)>) -> usize {
+    let mut t = Tracker::new(Params::for_variant(variant), 0).unwrap();
+    let mut n = 0;
+    for (k, d) in frames.iter().enumerate() {
+        n += t
+            .step(&FrameInput {
+                frame: k as u64 + 1,
+                detections: d,
+                image: None,
+                image_size: size,
+            })
+            .tracks
+            .len();
+    }
+    n
+}
+
+fn mot17(c: &mut Criterion) {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/mot17/MOT17-04/det-frcnn.csv");
+    let Ok(text) = std::fs::read_to_string(&p) else {
+        eprintln!("skipping mot17_04: {} is absent", p.display());
+        return;
+    };
+    let frames = parse_detections(&text).unwrap();
+    let mut g = c.benchmark_group("mot17_04");
+    g.throughput(Throughput::Elements(frames.len() as u64));
+    g.sample_size(20).measurement_time(Duration::from_secs(8));
+    for v in VARIANTS {
+        assert!(
+            replay(&frames, v, Some((1920.0, 1080.0))) > 20_000,
+            "tracker lost the sequence"
+        );
+        g.bench_function(v.name(), |b| {
+            b.iter(|| black_box(replay(&frames, v, Some((1920.0, 1080.0)))))
+        });
+    }
+    g.finish();
+}
+
+fn sim(c: &mut Criterion) {
+    let seq = generate(Scene::Crowd, 300, 1);
+    let frames: Vec<Vec<Detection>> = seq.frames.iter().map(|f| f.detections.clone()).collect();
+    let mut g = c.benchmark_group("sim_crowd");
+    g.throughput(Throughput::Elements(frames.len() as u64));
+    g.sample_size(20);
+    for v in VARIANTS {
+        assert!(replay(&frames, v, None) > 3000);
+        g.bench_function(v.name(), |b| b.iter(|| black_box(replay(&frames, v, None))));
+    }
+    g.finish();
+}
+
+fn frames_1080p(c: &mut Criterion) {
+    let seq = generate(Scene::Crowd, 30, 2);
+    let imgs: Vec<Vec<u8>> = (0..seq.frames.len())
+        .map(|k| {
+            let mut b = Vec::new();
+            render(&seq, k, &mut b);
+            b
+        })
+        .collect();
+    let run = || {
+        let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
+        let mut n = 0;
+        for (k, f) in seq.frames.iter().enumerate() {
+            let image = Some(
+                ImageView::new(
+                    &imgs[k],
+                    seq.width,
+                    seq.height,
+                    seq.width * 3,
+                    PixelFormat::Rgb8,
+                )
+                .unwrap(),
+            );
+            n += t
+                .step(&FrameInput {
+                    frame: k as u64 + 1,
+                    detections: &f.detections,
+                    image,
+                    image_size: None,
+                })
+                .tracks
+                .len();
+        }
+        n
+    };
+    assert!(run() > 300);
+    let mut g = c.benchmark_group("frames_1080p");
+    g.throughput(Throughput::Elements(seq.frames.len() as u64));
+    g.sample_size(20);
+    g.bench_function("super", |b| b.iter(|| black_box(run())));
+    g.finish();
+}
+
+/// n targets on a grid, walking right, every one detected every frame.
+fn grid(n: usize, frames: usize) -> Vec<Vec<Detection>> {
+    let cols = (n as f64).sqrt().ceil() as usize;
+    (0..frames)
+        .map(|f| {
+            (0..n)
+                .map(|i| {
+                    let (cx, cy) = ((i % cols) as f64, (i / cols) as f64);
+                    Detection {
+                        bbox: Bbox::from_tlwh(
+                            20.0 + cx * 60.0 + f as f64,
+                            20.0 + cy * 110.0,
+                            30.0,
+                            80.0,
+                        ),
+                        score: 0.9,
+                        class_id: 1,
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn targets(c: &mut Criterion) {
+    let mut g = c.benchmark_group("targets");
+    g.sample_size(10);
+    for n in [10usize, 100, 500] {
+        let frames = grid(n, 30);
+        assert!(replay(&frames[..5], Variant::Super, None) >= n * 3);
+        g.throughput(Throughput::Elements(frames.len() as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &frames, |b, fr| {
+            b.iter(|| black_box(replay(fr, Variant::Super, None)))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, mot17, sim, frames_1080p, targets);
+criterion_main!(benches);

@@ -9,7 +9,11 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
         return Vec::new();
     }
     let transpose = cols < rows;
-    let (nr, nc) = if transpose { (cols, rows) } else { (rows, cols) };
+    let (nr, nc) = if transpose {
+        (cols, rows)
+    } else {
+        (rows, cols)
+    };
     let c: Vec<f64> = if transpose {
         let mut t = vec![0.0; nr * nc];
         for i in 0..rows {
@@ -108,7 +112,18 @@ mod tests {
     use super::*;
 
     fn brute(cost: &[f64], rows: usize, cols: usize) -> f64 {
-        fn rec(i: usize, rows: usize, cols: usize, cost: &[f64], used: &mut Vec<bool>, acc: f64, best: &mut f64, need: usize, got: usize) {
+        #[allow(clippy::too_many_arguments)]
+        fn rec(
+            i: usize,
+            rows: usize,
+            cols: usize,
+            cost: &[f64],
+            used: &mut Vec<bool>,
+            acc: f64,
+            best: &mut f64,
+            need: usize,
+            got: usize,
+        ) {
             if i == rows {
                 if got == need {
                     *best = best.min(acc);
@@ -121,13 +136,33 @@ mod tests {
             for j in 0..cols {
                 if !used[j] && got < need {
                     used[j] = true;
-                    rec(i + 1, rows, cols, cost, used, acc + cost[i * cols + j], best, need, got + 1);
+                    rec(
+                        i + 1,
+                        rows,
+                        cols,
+                        cost,
+                        used,
+                        acc + cost[i * cols + j],
+                        best,
+                        need,
+                        got + 1,
+                    );
                     used[j] = false;
                 }
             }
         }
         let mut best = f64::INFINITY;
-        rec(0, rows, cols, cost, &mut vec![false; cols], 0.0, &mut best, rows.min(cols), 0);
+        rec(
+            0,
+            rows,
+            cols,
+            cost,
+            &mut vec![false; cols],
+            0.0,
+            &mut best,
+            rows.min(cols),
+            0,
+        );
         best
     }
 
@@ -137,7 +172,9 @@ mod tests {
         for _ in 0..300 {
             let rows = 1 + r.below(5) as usize;
             let cols = 1 + r.below(5) as usize;
-            let cost: Vec<f64> = (0..rows * cols).map(|_| (r.uniform() * 10.0).round()).collect();
+            let cost: Vec<f64> = (0..rows * cols)
+                .map(|_| (r.uniform() * 10.0).round())
+                .collect();
             let a = linear_sum_assignment(&cost, rows, cols);
             assert_eq!(a.len(), rows.min(cols));
             let total: f64 = a.iter().map(|&(i, j)| cost[i * cols + j]).sum();

@@ -26,8 +26,11 @@ pub fn run(a: Args) -> Result<()> {
     let gt = files::read_rows(&a.gt, 7)?;
     let res = files::read_rows(&a.res, 6)?;
     let info = files::seqinfo_near(&a.gt)?;
-    let length = info.length.unwrap_or_else(|| gt.iter().map(|r| r.frame).max().unwrap_or(0));
-    let stats = evaluate_sequence(&gt, &res, length, a.benchmark).map_err(|e| anyhow!("{}: {e}", a.res.display()))?;
+    let length = info
+        .length
+        .unwrap_or_else(|| gt.iter().map(|r| r.frame).max().unwrap_or(0));
+    let stats = evaluate_sequence(&gt, &res, length, a.benchmark)
+        .map_err(|e| anyhow!("{}: {e}", a.res.display()))?;
     let m = stats.metrics();
     if a.json {
         let j = serde_json::json!({
@@ -36,7 +39,10 @@ pub fn run(a: Args) -> Result<()> {
         });
         println!("{j}");
     } else {
-        println!("{:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>7} {:>7} {:>8}", "HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "FP", "FN", "ATA");
+        println!(
+            "{:>8} {:>8} {:>8} {:>8} {:>8} {:>6} {:>7} {:>7} {:>8}",
+            "HOTA", "DetA", "AssA", "MOTA", "IDF1", "IDSW", "FP", "FN", "ATA"
+        );
         println!(
             "{:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>6} {:>7} {:>7} {:>8.3}",
             m.hota, m.deta, m.assa, m.mota, m.idf1, m.idsw, m.fp, m.fn_, m.ata

@@ -32,12 +32,22 @@ pub struct SeqInfo {
 /// Reads `seqinfo.ini` beside `file` or one folder up, if there is one.
 pub fn seqinfo_near(file: &Path) -> Result<SeqInfo> {
     let dir = file.parent().unwrap_or(Path::new("."));
-    let cands: Vec<PathBuf> = [dir.join("seqinfo.ini"), dir.parent().map(|p| p.join("seqinfo.ini")).unwrap_or_default()].into();
-    let Some(p) = cands.into_iter().find(|p| p.is_file()) else { return Ok(SeqInfo::default()) };
+    let cands: Vec<PathBuf> = [
+        dir.join("seqinfo.ini"),
+        dir.parent()
+            .map(|p| p.join("seqinfo.ini"))
+            .unwrap_or_default(),
+    ]
+    .into();
+    let Some(p) = cands.into_iter().find(|p| p.is_file()) else {
+        return Ok(SeqInfo::default());
+    };
     let text = read_text(&p)?;
     let mut s = SeqInfo::default();
     for (k, line) in text.lines().enumerate() {
-        let Some((key, val)) = line.split_once('=') else { continue };
+        let Some((key, val)) = line.split_once('=') else {
+            continue;
+        };
         let val = val.trim();
         let bad = || anyhow!("{}:{}: '{}' is not a number", p.display(), k + 1, val);
         match key.trim() {

@@ -1,5 +1,6 @@
 //! `gentrack`: run the tracker on MOTChallenge files, score results, make synthetic scenes.
 
+mod demo;
 mod eval;
 mod files;
 mod sim;
@@ -17,6 +18,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run the embedded default: a synthetic barn, tracked with appearance, scored.
+    Demo(demo::Args),
     /// Track a detection file and write MOTChallenge results.
     Track(track::Args),
     /// Score a result file against ground truth (TrackEval semantics).
@@ -27,11 +30,14 @@ enum Cmd {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     let r = match cli.cmd {
+        Cmd::Demo(a) => demo::run(a),
         Cmd::Track(a) => track::run(a),
         Cmd::Eval(a) => eval::run(a),
         Cmd::Sim(a) => sim::run(a),
