@@ -158,48 +158,92 @@ impl HogLayout {
 /// Computes the HoG vector of the image region under `b` into `out` (resized to the layout).
 ///
 /// The box is sampled on a regular grid scaled to its size, so the vector does not depend on
-/// the box's scale; gradients are central differences at the grid spacing, binned by unsigned
-/// orientation with linear interpolation, and the vector is L2-normalised. All entries are
-/// non-negative, so cosine similarity lies in [0, 1].
+/// the box's scale; gradients are central differences at half the grid spacing, binned by
+/// unsigned orientation with linear interpolation, and the vector is L2-normalised. All entries
+/// are non-negative, so cosine similarity lies in [0, 1].
 pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
-    out.clear();
-    out.resize(layout.len(), 0.0);
+    hog_with(|x, y| img.luma(x as isize, y as isize), b, layout, out)
+}
+
+/// [`hog`] read from a [`Patch`] instead of the frame. The grid positions are turned into
+/// patch rows and columns once per box, so the inner loop is plain indexing.
+pub fn hog_patch(patch: &Patch, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
     let gx = layout.cells_x * layout.samples;
     let gy = layout.cells_y * layout.samples;
     let sx = b.w / gx as f64;
     let sy = b.h / gy as f64;
-    let dx = ((sx * 0.5).round() as isize).max(1);
-    let dy = ((sy * 0.5).round() as isize).max(1);
+    let dx = (sx * 0.5).round().max(1.0);
+    let dy = (sy * 0.5).round().max(1.0);
     let x0 = b.u - b.w / 2.0;
     let y0 = b.v - b.h / 2.0;
-    let bins = layout.bins as f32;
-    let bin_width = std::f32::consts::PI / bins;
-    for j in 0..gy {
-        let y = (y0 + (j as f64 + 0.5) * sy).floor() as isize;
+    let mut cols = [[0usize; 3]; 256];
+    let mut rows = [[0usize; 3]; 256];
+    let (gx, gy) = (gx.min(256), gy.min(256));
+    for (i, c) in cols.iter_mut().enumerate().take(gx) {
+        let x = fast_floor(x0 + (i as f64 + 0.5) * sx);
+        *c = [patch.col(x - dx), patch.col(x), patch.col(x + dx)];
+    }
+    for (j, r) in rows.iter_mut().enumerate().take(gy) {
+        let y = fast_floor(y0 + (j as f64 + 0.5) * sy);
+        *r = [
+            patch.row(y - dy) * patch.w,
+            patch.row(y) * patch.w,
+            patch.row(y + dy) * patch.w,
+        ];
+    }
+    out.clear();
+    out.resize(layout.len(), 0.0);
+    let bin_width = std::f32::consts::PI / layout.bins as f32;
+    let d = &patch.data;
+    for (j, r) in rows.iter().enumerate().take(gy) {
         let cy = j / layout.samples;
-        for i in 0..gx {
-            let x = (x0 + (i as f64 + 0.5) * sx).floor() as isize;
-            let cx = i / layout.samples;
-            let gxv = img.luma(x + dx, y) - img.luma(x - dx, y);
-            let gyv = img.luma(x, y + dy) - img.luma(x, y - dy);
-            let mag = (gxv * gxv + gyv * gyv).sqrt();
-            if mag <= 0.0 {
-                continue;
-            }
-            let mut ang = gyv.atan2(gxv);
-            if ang < 0.0 {
-                ang += std::f32::consts::PI;
-            }
-            let pos = ang / bin_width - 0.5;
-            let lo = pos.floor();
-            let frac = pos - lo;
-            let lo = (lo as isize).rem_euclid(layout.bins as isize) as usize;
-            let hi = (lo + 1) % layout.bins;
-            let base = (cy * layout.cells_x + cx) * layout.bins;
-            out[base + lo] += mag * (1.0 - frac);
-            out[base + hi] += mag * frac;
+        for (i, c) in cols.iter().enumerate().take(gx) {
+            let gxv = d[r[1] + c[2]] - d[r[1] + c[0]];
+            let gyv = d[r[2] + c[1]] - d[r[0] + c[1]];
+            accumulate(
+                out,
+                (cy * layout.cells_x + i / layout.samples) * layout.bins,
+                layout.bins,
+                bin_width,
+                gxv,
+                gyv,
+            );
         }
     }
+    normalise(out);
+}
+
+/// floor() without a libm call on targets lacking a rounding instruction.
+#[inline]
+fn fast_floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// Adds one gradient to its cell's two nearest orientation bins.
+#[inline]
+fn accumulate(out: &mut [f32], base: usize, bins: usize, bin_width: f32, gx: f32, gy: f32) {
+    let mag = (gx * gx + gy * gy).sqrt();
+    if mag <= 0.0 {
+        return;
+    }
+    // pos lies in [-0.5, bins - 0.5): bin centres sit at (k + 0.5) * bin_width.
+    let pos = unsigned_angle(gy, gx) / bin_width - 0.5;
+    let (lo, frac) = if pos < 0.0 {
+        (bins - 1, pos + 1.0)
+    } else {
+        ((pos as usize).min(bins - 1), pos - (pos as usize) as f32)
+    };
+    let hi = if lo + 1 == bins { 0 } else { lo + 1 };
+    out[base + lo] += mag * (1.0 - frac);
+    out[base + hi] += mag * frac;
+}
+
+fn normalise(out: &mut [f32]) {
     let norm = out.iter().map(|v| v * v).sum::<f32>().sqrt();
     if norm > 0.0 {
         for v in out.iter_mut() {
@@ -207,6 +251,131 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
         }
     }
 }
+
+/// Luma of a region resampled on a grid at half the HoG sample spacing. A target's particles
+/// all lie in a small region, so their many HoG vectors read this cache-resident buffer
+/// instead of scattered rows of the full frame.
+#[derive(Debug, Clone, Default)]
+pub struct Patch {
+    x0: f64,
+    y0: f64,
+    step: f64,
+    w: usize,
+    h: usize,
+    data: Vec<f32>,
+}
+
+/// Largest patch side in grid cells; a larger region is sampled more coarsely.
+const PATCH_MAX: usize = 512;
+
+impl Patch {
+    /// Resamples the part of `img` under `region` (which should cover every box to be
+    /// described, plus the gradient reach) at `step` pixels.
+    pub fn new(img: &ImageView<'_>, region: &Bbox, step: f64) -> Self {
+        let mut step = step.max(1.0);
+        let side = region.w.max(region.h);
+        if side / step > PATCH_MAX as f64 {
+            step = side / PATCH_MAX as f64;
+        }
+        let x0 = region.u - region.w / 2.0;
+        let y0 = region.v - region.h / 2.0;
+        let w = ((region.w / step).ceil() as usize).max(1);
+        let h = ((region.h / step).ceil() as usize).max(1);
+        let mut data = Vec::with_capacity(w * h);
+        for j in 0..h {
+            let y = fast_floor(y0 + (j as f64 + 0.5) * step) as isize;
+            for i in 0..w {
+                data.push(img.luma(fast_floor(x0 + (i as f64 + 0.5) * step) as isize, y));
+            }
+        }
+        Patch {
+            x0,
+            y0,
+            step,
+            w,
+            h,
+            data,
+        }
+    }
+
+    /// Patch column of image x: the nearest grid cell, clamped to the patch.
+    #[inline]
+    fn col(&self, x: f64) -> usize {
+        (fast_floor((x - self.x0) / self.step) as isize).clamp(0, self.w as isize - 1) as usize
+    }
+
+    /// Patch row of image y, clamped.
+    #[inline]
+    fn row(&self, y: f64) -> usize {
+        (fast_floor((y - self.y0) / self.step) as isize).clamp(0, self.h as isize - 1) as usize
+    }
+}
+
+/// The grid spacing a patch for boxes like `b` should use: half the HoG sample spacing.
+pub fn patch_step(b: &Bbox, layout: &HogLayout) -> f64 {
+    let sx = b.w / (layout.cells_x * layout.samples) as f64;
+    let sy = b.h / (layout.cells_y * layout.samples) as f64;
+    (sx.min(sy) / 2.0).max(1.0)
+}
+
+fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
+    out.clear();
+    out.resize(layout.len(), 0.0);
+    let gx = layout.cells_x * layout.samples;
+    let gy = layout.cells_y * layout.samples;
+    let sx = b.w / gx as f64;
+    let sy = b.h / gy as f64;
+    let dx = (sx * 0.5).round().max(1.0);
+    let dy = (sy * 0.5).round().max(1.0);
+    let x0 = b.u - b.w / 2.0;
+    let y0 = b.v - b.h / 2.0;
+    let bin_width = std::f32::consts::PI / layout.bins as f32;
+    for j in 0..gy {
+        let y = fast_floor(y0 + (j as f64 + 0.5) * sy);
+        let cy = j / layout.samples;
+        for i in 0..gx {
+            let x = fast_floor(x0 + (i as f64 + 0.5) * sx);
+            let gxv = luma(x + dx, y) - luma(x - dx, y);
+            let gyv = luma(x, y + dy) - luma(x, y - dy);
+            accumulate(
+                out,
+                (cy * layout.cells_x + i / layout.samples) * layout.bins,
+                layout.bins,
+                bin_width,
+                gxv,
+                gyv,
+            );
+        }
+    }
+    normalise(out);
+}
+
+/// Orientation of (gx, gy) folded to [0, pi), by a rational approximation of atan (error below
+/// 0.005 rad, a quarter of a degree: far finer than a 20-degree bin) that is several times
+/// cheaper than `atan2`.
+#[inline]
+fn unsigned_angle(gy: f32, gx: f32) -> f32 {
+    use std::f32::consts::{FRAC_PI_2, PI};
+    // Fold to the upper half plane: orientation is unsigned.
+    let (gx, gy) = if gy < 0.0 { (-gx, -gy) } else { (gx, gy) };
+    let (ax, ay) = (gx.abs(), gy);
+    let (num, den, swap) = if ay > ax {
+        (ax, ay, true)
+    } else {
+        (ay, ax, false)
+    };
+    let z = if den > 0.0 { num / den } else { 0.0 };
+    let a = z * (FRAC_PI_4 + 0.273 * (1.0 - z));
+    let a = if swap { FRAC_PI_2 - a } else { a };
+    let a = if gx < 0.0 { PI - a } else { a };
+    if a >= PI {
+        0.0
+    } else {
+        a
+    }
+}
+
+const FRAC_PI_4: f32 = std::f32::consts::FRAC_PI_4;
 
 /// Cosine similarity of two non-negative vectors, in [0, 1]. Two blank regions are alike (1);
 /// a blank and a textured one are not (0).
@@ -246,6 +415,43 @@ mod tests {
             }
         }
         d
+    }
+
+    #[test]
+    fn patch_hog_agrees_with_direct_hog() {
+        let (w, h) = (200, 200);
+        let d: Vec<u8> = (0..w * h)
+            .map(|i| (((i % w) / 11 + (i / w) / 15) % 2 * 180 + 30) as u8)
+            .collect();
+        let img = ImageView::new(&d, w, h, w, PixelFormat::Gray8).unwrap();
+        let b = Bbox::from_tlwh(50.0, 40.0, 48.0, 96.0);
+        let region = Bbox {
+            w: b.w * 2.0,
+            h: b.h * 2.0,
+            ..b
+        };
+        let patch = Patch::new(&img, &region, patch_step(&b, &layout()));
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        hog(&img, &b, &layout(), &mut x);
+        hog_patch(&patch, &b, &layout(), &mut y);
+        // The patch resamples at half the sample spacing, so the two agree closely, not exactly.
+        assert!(cosine(&x, &y) > 0.85, "{}", cosine(&x, &y));
+    }
+
+    #[test]
+    fn fast_angle_is_close_to_atan2() {
+        for k in 0..3600 {
+            let t = k as f32 * std::f32::consts::TAU / 3600.0;
+            let (gx, gy) = (t.cos() * 7.0, t.sin() * 7.0);
+            let mut want = gy.atan2(gx);
+            if want < 0.0 {
+                want += std::f32::consts::PI;
+            }
+            let got = unsigned_angle(gy, gx);
+            let d = (got - want).abs();
+            let d = d.min(std::f32::consts::PI - d);
+            assert!(d < 0.006, "angle {t}: got {got} want {want}");
+        }
     }
 
     #[test]

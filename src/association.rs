@@ -31,11 +31,9 @@ pub struct Pair {
     pub det: usize,
     /// C_ij of eq. 21.
     pub cost: f64,
+    /// The motion part: mean C_m over the track's particles (eq. 30).
+    pub motion: f64,
 }
-
-/// Cost of leaving a track unmatched: the largest possible C_ij, so every admissible pair is
-/// worth matching and the assignment maximises matches first, then minimises cost.
-pub const UNMATCHED_COST: f64 = 1.0;
 
 const SCALE: f64 = 1e6;
 const FORBIDDEN: i64 = 1 << 40;
@@ -48,10 +46,14 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
-/// Minimum-cost assignment over the admissible `pairs` (pairs not listed cannot match).
+/// Minimum-cost assignment over the admissible `pairs` (pairs not listed cannot match), where
+/// leaving track `i` unmatched costs `unmatched[i]` (an unmatched detection costs nothing).
+/// So a pair is made only when it is cheaper than leaving its track alone: maximising the
+/// number of matches instead would swap identities to squeeze in one more pair.
 /// Returns (track, detection) pairs sorted by track. Tracks and detections that share no
 /// admissible pair are solved separately, each group by Kuhn-Munkres.
-pub fn assign(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Vec<(usize, usize)> {
+pub fn assign(unmatched: &[f64], n_dets: usize, pairs: &[Pair]) -> Vec<(usize, usize)> {
+    let n_tracks = unmatched.len();
     // Union-find over tracks (0..n_tracks) and detections (n_tracks..).
     let mut parent: Vec<usize> = (0..n_tracks + n_dets).collect();
     for p in pairs {
@@ -79,16 +81,18 @@ pub fn assign(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Vec<(usize, usi
             .iter()
             .map(|&(_, k)| &pairs[k])
             .collect();
-        solve_group(&group, &mut out);
+        solve_group(&group, unmatched, &mut out);
         start = end;
     }
     out.sort_unstable();
     out
 }
 
-fn solve_group(group: &[&Pair], out: &mut Vec<(usize, usize)>) {
+fn solve_group(group: &[&Pair], unmatched: &[f64], out: &mut Vec<(usize, usize)>) {
     if group.len() == 1 {
-        out.push((group[0].track, group[0].det));
+        if group[0].cost < unmatched[group[0].track] {
+            out.push((group[0].track, group[0].det));
+        }
         return;
     }
     let mut rows: Vec<usize> = group.iter().map(|p| p.track).collect();
@@ -99,17 +103,17 @@ fn solve_group(group: &[&Pair], out: &mut Vec<(usize, usize)>) {
     cols.dedup();
     let (r, c) = (rows.len(), cols.len());
     let mut m = Matrix::new(r, c + r, FORBIDDEN);
-    for (i, _) in rows.iter().enumerate() {
-        m[(i, c + i)] = (UNMATCHED_COST * SCALE).round() as i64;
+    for (i, &t) in rows.iter().enumerate() {
+        m[(i, c + i)] = (unmatched[t].clamp(0.0, 1.0) * SCALE).round() as i64;
     }
     for p in group {
         let i = rows.binary_search(&p.track).expect("row present");
         let j = cols.binary_search(&p.det).expect("col present");
-        m[(i, j)] = (p.cost.clamp(0.0, UNMATCHED_COST) * SCALE).round() as i64;
+        m[(i, j)] = (p.cost.clamp(0.0, 1.0) * SCALE).round() as i64;
     }
     let (_, assignment) = kuhn_munkres_min(&m);
     for (i, &j) in assignment.iter().enumerate() {
-        if j < c && m[(i, j)] < FORBIDDEN {
+        if j < c && m[(i, j)] < m[(i, c + i)] {
             out.push((rows[i], cols[j]));
         }
     }
@@ -120,42 +124,39 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn total(pairs: &[Pair], n_tracks: usize, m: &[(usize, usize)]) -> f64 {
-        let mut t = (n_tracks - m.len()) as f64 * UNMATCHED_COST;
+    fn total(pairs: &[Pair], un: &[f64], m: &[(usize, usize)]) -> f64 {
+        let mut t: f64 = un.iter().sum();
         for (a, b) in m {
-            t += pairs
-                .iter()
-                .find(|p| p.track == *a && p.det == *b)
-                .unwrap()
-                .cost;
+            let p = pairs.iter().find(|p| p.track == *a && p.det == *b).unwrap();
+            t += p.cost - un[*a];
         }
         t
     }
 
-    fn brute(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> f64 {
+    fn brute(un: &[f64], n_dets: usize, pairs: &[Pair]) -> f64 {
         fn rec(
             i: usize,
-            n_tracks: usize,
+            un: &[f64],
             used: &mut Vec<bool>,
             pairs: &[Pair],
             acc: f64,
             best: &mut f64,
         ) {
-            if i == n_tracks {
+            if i == un.len() {
                 *best = best.min(acc);
                 return;
             }
-            rec(i + 1, n_tracks, used, pairs, acc + UNMATCHED_COST, best);
+            rec(i + 1, un, used, pairs, acc + un[i], best);
             for p in pairs.iter().filter(|p| p.track == i) {
                 if !used[p.det] {
                     used[p.det] = true;
-                    rec(i + 1, n_tracks, used, pairs, acc + p.cost, best);
+                    rec(i + 1, un, used, pairs, acc + p.cost, best);
                     used[p.det] = false;
                 }
             }
         }
         let mut best = f64::INFINITY;
-        rec(0, n_tracks, &mut vec![false; n_dets], pairs, 0.0, &mut best);
+        rec(0, un, &mut vec![false; n_dets], pairs, 0.0, &mut best);
         best
     }
 
@@ -167,17 +168,18 @@ mod tests {
             for t in 0..n_tracks {
                 for d in 0..n_dets {
                     if r.uniform() < 0.6 {
-                        pairs.push(Pair { track: t, det: d, cost: (r.uniform() * 1000.0).round() / 1000.0 });
+                        pairs.push(Pair { track: t, det: d, cost: (r.uniform() * 1000.0).round() / 1000.0, motion: 0.0 });
                     }
                 }
             }
-            let m = assign(n_tracks, n_dets, &pairs);
+            let un: Vec<f64> = (0..n_tracks).map(|_| 0.2 + (r.uniform() * 800.0).round() / 1000.0).collect();
+            let m = assign(&un, n_dets, &pairs);
             // one-to-one
             let mut ds: Vec<usize> = m.iter().map(|x| x.1).collect();
             ds.sort_unstable(); ds.dedup();
             prop_assert_eq!(ds.len(), m.len());
-            let got = total(&pairs, n_tracks, &m);
-            let want = brute(n_tracks, n_dets, &pairs);
+            let got = total(&pairs, &un, &m);
+            let want = brute(&un, n_dets, &pairs);
             prop_assert!((got - want).abs() < 1e-5, "got {} want {}", got, want);
         }
 

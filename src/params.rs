@@ -132,7 +132,7 @@ pub struct Params {
     pub lambda_d: f64,
     /// lambda_h: weight of the track penalty in eq. 21. lambda_p + lambda_d + lambda_h = 1.
     pub lambda_h: f64,
-    /// The gate: a track-detection pair whose motion cost (the mean C_m over particles, eq. 30)
+    /// The base gate: a track-detection pair whose motion cost (the mean C_m over particles, eq. 30)
     /// is above this stays unmatched. C_m grows roughly with the square of the offset in box
     /// widths, so 0.05 admits about half a width; 0.1 and 0.2 let crowded MOT17 scenes swap ids.
     pub motion_gate: f64,
@@ -140,6 +140,16 @@ pub struct Params {
     /// `motion_gate * (1 + gate_growth * misses)`, capped at 1. The longer a target is unseen,
     /// the further it may be from where the motion model put it.
     pub gate_growth: f64,
+    /// Adaptive gate: a track's gate is at least this multiple of its own running mean motion
+    /// cost at past matches (its innovation), so a scene with jittery detections or fast motion
+    /// (TUD at 640x480) gets a wider gate than a static, precise one (MOT17-04), without
+    /// per-sequence tuning. 0 turns it off.
+    pub gate_adapt: f64,
+    /// Cost of leaving a track unmatched in the assignment, the same for every track so that
+    /// no track is favoured. At 1 (every C_ij is at most 1) the assignment maximises the number
+    /// of matches first; lower values let it leave a track weak rather than swap identities to
+    /// make one more pair.
+    pub unmatched_cost: f64,
     /// Minimum detection confidence for a detection to start a new track.
     pub new_track_conf: f64,
     /// Detections below this confidence are ignored altogether.
@@ -155,7 +165,10 @@ pub struct Params {
     pub sigma_i: f64,
     /// xi_p: position share of social fitness (eq. 29); xi_V = 1 - xi_p.
     pub xi_p: f64,
-    /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25).
+    /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
+    /// similarity of non-negative HoG vectors is high even between unrelated textures, so 0.8
+    /// kept weak tracks alive on background (hundreds of false positives on the sim scenes);
+    /// 0.9 asks for f_s of about 0.8.
     pub rho_re: f64,
     /// Maximum age (partial_max): a weak track expires when its age reaches this (eq. 26).
     /// 60 frames (2 s at 30 fps) carries pedestrians through MOT17 occlusions; 30 lost ids
@@ -184,7 +197,8 @@ pub struct Params {
     pub hog_cells: (usize, usize),
     /// HoG orientation bins (unsigned gradients over 180 degrees).
     pub hog_bins: usize,
-    /// Gradient samples per cell side when computing HoG.
+    /// Gradient samples per cell side when computing HoG. 2 halves the cost of 3 and scored
+    /// as well or better on the rendered sim scenes.
     pub hog_samples: usize,
 }
 
@@ -222,6 +236,8 @@ impl Params {
             lambda_h: 0.2,
             motion_gate: 0.05,
             gate_growth: 0.05,
+            gate_adapt: 0.0,
+            unmatched_cost: 1.0,
             new_track_conf: 0.5,
             min_conf: 0.0,
             lambda_s: 0.5,
@@ -229,7 +245,7 @@ impl Params {
             sigma_p: 0.2,
             sigma_i: 0.2,
             xi_p: 0.5,
-            rho_re: 0.8,
+            rho_re: 0.9,
             max_age: 60,
             young_hits: 3,
             young_max_age: 3,
@@ -241,7 +257,7 @@ impl Params {
             sigma_s: 0.01,
             hog_cells: (4, 8),
             hog_bins: 9,
-            hog_samples: 3,
+            hog_samples: 2,
         }
     }
 
@@ -294,6 +310,8 @@ impl Params {
             ("v_max", self.v_max),
             ("border_margin", self.border_margin),
             ("gate_growth", self.gate_growth),
+            ("gate_adapt", self.gate_adapt),
+            ("unmatched_cost", self.unmatched_cost),
         ];
         for (f, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {
@@ -361,6 +379,15 @@ impl Params {
         }
         if self.hog_bins < 2 || self.hog_bins > 36 {
             return err("hog_bins", format!("{} is not in 2..=36", self.hog_bins));
+        }
+        if self.hog_cells.0 * self.hog_samples > 256 || self.hog_cells.1 * self.hog_samples > 256 {
+            return err(
+                "hog_samples",
+                format!(
+                    "{} samples per cell make a grid side above 256",
+                    self.hog_samples
+                ),
+            );
         }
         if self.hog_samples == 0 || self.hog_samples > 16 {
             return err(

@@ -1,6 +1,6 @@
 //! Particle swarm optimisation of a target's particles (Alg. 1) and post-PSO resampling.
 
-use crate::appearance::{cosine, hog, HogLayout, ImageView};
+use crate::appearance::{cosine, hog_patch, patch_step, HogLayout, ImageView, Patch};
 use crate::fitness::{self, Neighbour};
 use crate::geometry::{Bbox, State};
 use crate::motion::axis_scale;
@@ -75,6 +75,27 @@ pub fn optimise(
     let mut pbest_fh = vec![0.0; n];
     let mut g = 0usize;
     let step_max = axis_scale(&ref_box) * p.pso_step_max;
+    // One luma patch covers every box the swarm can reach: the initial particles, grown by
+    // the largest total PSO travel and the gradient reach.
+    let patch = appearance.map(|(img, _)| {
+        let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for s in init {
+            let b = Bbox::from_state(s);
+            let grow_w = b.w * (0.55 + p.pso_step_max * p.pso_iterations as f64);
+            let grow_h = b.h * (0.55 + p.pso_step_max * p.pso_iterations as f64);
+            lo_x = lo_x.min(b.u - grow_w);
+            hi_x = hi_x.max(b.u + grow_w);
+            lo_y = lo_y.min(b.v - grow_h);
+            hi_y = hi_y.max(b.v + grow_h);
+        }
+        let region = Bbox {
+            u: (lo_x + hi_x) / 2.0,
+            v: (lo_y + hi_y) / 2.0,
+            w: hi_x - lo_x,
+            h: hi_y - lo_y,
+        };
+        Patch::new(img, &region, patch_step(&ref_box, &ctx.layout))
+    });
 
     let evaluate = |s: usize,
                     x: &State,
@@ -85,13 +106,13 @@ pub fn optimise(
      -> Eval {
         let b = Bbox::from_state(x);
         let pb = Bbox::from_state(prev);
-        let (fs_h, fs_p) = match appearance {
-            Some((img, t)) => {
-                hog(img, &b, &ctx.layout, feat);
+        let (fs_h, fs_p) = match (appearance, patch.as_ref()) {
+            (Some((_, t)), Some(patch)) => {
+                hog_patch(patch, &b, &ctx.layout, feat);
                 let fs_p = if first { 1.0 } else { cosine(feat, prev_feat) };
                 (cosine(feat, t), fs_p)
             }
-            None => (0.0, 0.0),
+            _ => (0.0, 0.0),
         };
         let fh = fitness::combined(lambda_s, fs_h, fitness::motion(&b, &ref_box));
         let fp = fitness::combined(lambda_s, fs_p, fitness::motion(&b, &pb));

@@ -52,7 +52,12 @@ pub struct Track {
     pub particles: Vec<State>,
     /// True when the last weak update passed the recovery threshold rho_re.
     pub recovered: bool,
+    /// Running mean of the motion cost at this track's matches (see `Params::gate_adapt`).
+    pub innovation: f64,
 }
+
+/// Weight of the newest match in the running innovation mean.
+pub const INNOVATION_WEIGHT: f64 = 0.25;
 
 impl Track {
     /// A new track from an unmatched detection (eq. 22, second line).
@@ -76,7 +81,23 @@ impl Track {
             template: None,
             particles: Vec::new(),
             recovered: false,
+            innovation: 0.0,
         }
+    }
+
+    /// This track's gate on the mean motion cost of a pair (see `Params`).
+    pub fn gate(&self, p: &Params) -> f64 {
+        let base = p.motion_gate.max(p.gate_adapt * self.innovation);
+        (base * (1.0 + p.gate_growth * self.misses as f64)).min(1.0)
+    }
+
+    /// Folds the motion cost of a match into the running innovation mean.
+    pub fn observe_innovation(&mut self, motion: f64) {
+        self.innovation = if self.hits <= 1 {
+            motion
+        } else {
+            (1.0 - INNOVATION_WEIGHT) * self.innovation + INNOVATION_WEIGHT * motion
+        };
     }
 
     /// The current box.

@@ -255,13 +255,18 @@ impl Tracker {
 
         // 2. Target-oriented cost matrix with a gate, then Hungarian assignment.
         let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, &p);
-        let matches = assign(self.tracks.len(), dets.len(), &pairs);
+        let unmatched = vec![p.unmatched_cost; self.tracks.len()];
+        let matches = assign(&unmatched, dets.len(), &pairs);
 
         // 3. State updates.
         let mut det_used = vec![false; dets.len()];
         let mut matched = vec![None; self.tracks.len()];
         for &(ti, di) in &matches {
-            matched[ti] = Some(di);
+            let motion = pairs
+                .iter()
+                .find(|q| q.track == ti && q.det == di)
+                .map_or(0.0, |q| q.motion);
+            matched[ti] = Some((di, motion));
             det_used[di] = true;
         }
         let previous: Vec<State> = self.tracks.iter().map(|t| t.x).collect();
@@ -272,8 +277,9 @@ impl Tracker {
                 t.particles = plans[i].particles.clone();
             }
             match matched[i] {
-                Some(di) => {
+                Some((di, motion)) => {
                     let d = &dets[di];
+                    t.observe_innovation(motion);
                     t.strong(&d.bbox, d.score, d.class_id, &p);
                     if let Some(img) = image.as_ref() {
                         hog(img, &d.bbox, &layout, &mut feat);
@@ -471,7 +477,7 @@ fn candidate_pairs(
     let mut pairs = Vec::new();
     for (i, t) in tracks.iter().enumerate() {
         let pb = Bbox::from_state(&predicted[i]);
-        let gate = (p.motion_gate * (1.0 + p.gate_growth * t.misses as f64)).min(1.0);
+        let gate = t.gate(p);
         // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
         // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
         let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
@@ -504,6 +510,7 @@ fn candidate_pairs(
                 track: i,
                 det: dk,
                 cost,
+                motion: cm,
             });
         }
     }

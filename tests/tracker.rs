@@ -115,8 +115,8 @@ fn accuracy_on_sim_barn_with_frames() {
 
 const CROWD_HOTA: f64 = 81.2;
 const CROWD_IDF1: f64 = 94.7;
-const BARN_HOTA: f64 = 77.5;
-const BARN_IDF1: f64 = 90.0;
+const BARN_HOTA: f64 = 84.0;
+const BARN_IDF1: f64 = 98.3;
 
 #[test]
 fn evaluator_matches_trackeval_on_fixtures() {

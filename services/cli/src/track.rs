@@ -72,6 +72,8 @@ pub fn apply_overrides(p: &mut Params, sets: &[String]) -> Result<()> {
             "lambda_h" => p.lambda_h = f()?,
             "motion_gate" => p.motion_gate = f()?,
             "gate_growth" => p.gate_growth = f()?,
+            "gate_adapt" => p.gate_adapt = f()?,
+            "unmatched_cost" => p.unmatched_cost = f()?,
             "new_track_conf" => p.new_track_conf = f()?,
             "min_conf" => p.min_conf = f()?,
             "lambda_s" => p.lambda_s = f()?,
@@ -89,6 +91,8 @@ pub fn apply_overrides(p: &mut Params, sets: &[String]) -> Result<()> {
             "report_weak_frames" => p.report_weak_frames = u()?,
             "nei_expand" => p.nei_expand = f()?,
             "sigma_s" => p.sigma_s = f()?,
+            "hog_samples" => p.hog_samples = u()? as usize,
+            "hog_bins" => p.hog_bins = u()? as usize,
             "resample" => {
                 p.resample = match v {
                     "global" => gentrack::Resample::Global,
