@@ -225,15 +225,19 @@ pub fn parse_detections(text: &str) -> Result<Vec<Vec<Detection>>, ParseError> {
 
 /// Formats one frame's tracks as MOTChallenge result rows `frame,id,x,y,w,h,score,-1,-1,-1`.
 pub fn format_results(frame: u64, tracks: &[TrackOutput], out: &mut String) {
-    use std::fmt::Write;
     for t in tracks {
-        let [x, y, w, h] = t.bbox.to_tlwh();
-        let _ = writeln!(
-            out,
-            "{frame},{},{x:.2},{y:.2},{w:.2},{h:.2},{:.4},-1,-1,-1",
-            t.id, t.score
-        );
+        format_row(frame, t.id, t.bbox.to_tlwh(), t.score, out);
     }
+}
+
+/// One MOTChallenge result row from a top-left box.
+pub fn format_row(frame: u64, id: u64, tlwh: [f64; 4], score: f64, out: &mut String) {
+    use std::fmt::Write;
+    let [x, y, w, h] = tlwh;
+    let _ = writeln!(
+        out,
+        "{frame},{id},{x:.2},{y:.2},{w:.2},{h:.2},{score:.4},-1,-1,-1"
+    );
 }
 
 #[cfg(test)]

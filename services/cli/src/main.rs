@@ -3,6 +3,7 @@
 mod demo;
 mod eval;
 mod files;
+mod ipc;
 mod sim;
 mod track;
 
@@ -24,6 +25,12 @@ enum Cmd {
     Track(track::Args),
     /// Score a result file against ground truth (TrackEval semantics).
     Eval(eval::Args),
+    /// Publish detections (and frames) to a camera's services, one list per frame.
+    Replay(ipc::ReplayArgs),
+    /// Subscribe to a camera's track lists and write them as MOTChallenge rows.
+    Tap(ipc::TapArgs),
+    /// Print a camera's live statistics.
+    Stats(ipc::StatsArgs),
     /// Generate a synthetic sequence with ground truth and noisy detections.
     Sim(sim::Args),
 }
@@ -41,6 +48,9 @@ fn main() -> ExitCode {
         Cmd::Track(a) => track::run(a),
         Cmd::Eval(a) => eval::run(a),
         Cmd::Sim(a) => sim::run(a),
+        Cmd::Replay(a) => ipc::replay(a),
+        Cmd::Tap(a) => ipc::tap(a),
+        Cmd::Stats(a) => ipc::stats(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -113,14 +113,14 @@ pub fn apply_overrides(p: &mut Params, sets: &[String]) -> Result<()> {
     Ok(())
 }
 
-struct Frame {
-    data: Vec<u8>,
-    width: usize,
-    height: usize,
-    format: PixelFormat,
+pub struct Frame {
+    pub data: Vec<u8>,
+    pub width: usize,
+    pub height: usize,
+    pub format: PixelFormat,
 }
 
-fn load_frame(dir: &Path, frame: u64) -> Result<Option<Frame>> {
+pub fn load_frame(dir: &Path, frame: u64) -> Result<Option<Frame>> {
     for sub in ["", "img1"] {
         for ext in ["jpg", "png", "ppm", "pgm"] {
             let p = dir.join(sub).join(format!("{frame:06}.{ext}"));

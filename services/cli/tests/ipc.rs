@@ -1,0 +1,259 @@
+//! Real processes over real iceoryx2 services: `gentrack replay` -> gentrackd (booted in-process
+//! through `gentrackd::run`, or as its own binary) -> `gentrack tap`. Each test has its own
+//! iceoryx2 prefix, so tests run in parallel without cross-talk.
+
+use gentrackd::{run, DaemonConfig};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_gentrack"))
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gentrack-ipc-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn prefix(name: &str) -> String {
+    format!("gtt{}{name}_", std::process::id())
+}
+
+fn wait(mut c: Child, limit: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > limit {
+            let _ = c.kill();
+            panic!("process did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+struct Daemon {
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<gentrackd::RunSummary>>,
+}
+
+impl Daemon {
+    fn start(cfg: DaemonConfig) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let s = stop.clone();
+        let handle = std::thread::spawn(move || run(&cfg, &s).expect("daemon run"));
+        Daemon {
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    fn stop(mut self) -> gentrackd::RunSummary {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.take().unwrap().join().unwrap()
+    }
+}
+
+fn spawn_tap(p: &str, camera: &str, out: &Path, count: usize, latency: Option<&Path>) -> Child {
+    let mut c = bin();
+    c.args([
+        "tap",
+        "--camera",
+        camera,
+        "--iox-prefix",
+        p,
+        "--count",
+        &count.to_string(),
+        "--idle-exit",
+        "20",
+        "--out",
+    ])
+    .arg(out);
+    if let Some(l) = latency {
+        c.arg("--latency").arg(l);
+    }
+    c.stderr(Stdio::inherit()).spawn().unwrap()
+}
+
+fn track_file(det: &Path, frames: Option<&Path>, out: &Path) {
+    let mut c = bin();
+    c.arg("track").arg("--det").arg(det).arg("--out").arg(out);
+    if let Some(f) = frames {
+        c.arg("--frames").arg(f);
+    }
+    assert!(c.status().unwrap().success());
+}
+
+#[test]
+fn replay_daemon_tap_equals_offline_tracking() {
+    let d = tmpdir("eq");
+    let p = prefix("eq");
+    let n = 150;
+    assert!(bin()
+        .args([
+            "sim",
+            "--scene",
+            "crowd",
+            "--frames",
+            &n.to_string(),
+            "--seed",
+            "3",
+            "--out"
+        ])
+        .arg(&d)
+        .status()
+        .unwrap()
+        .success());
+    let mut cfg = DaemonConfig::new("cam0");
+    cfg.iox_prefix = p.clone();
+    let daemon = Daemon::start(cfg);
+    let tap = spawn_tap(&p, "cam0", &d.join("tap.txt"), n, Some(&d.join("lat.json")));
+    let replay = bin()
+        .args([
+            "replay",
+            "--camera",
+            "cam0",
+            "--iox-prefix",
+            &p,
+            "--fps",
+            "500",
+            "--wait-taps",
+            "1",
+            "--det",
+        ])
+        .arg(d.join("det.txt"))
+        .spawn()
+        .unwrap();
+    assert!(wait(replay, Duration::from_secs(60)).success());
+    assert!(wait(tap, Duration::from_secs(60)).success());
+    let summary = daemon.stop();
+    assert_eq!(summary.frames, n as u64);
+    assert_eq!(summary.published, n as u64);
+    track_file(&d.join("det.txt"), None, &d.join("offline.txt"));
+    let online = std::fs::read_to_string(d.join("tap.txt")).unwrap();
+    assert!(!online.is_empty());
+    assert_eq!(
+        online,
+        std::fs::read_to_string(d.join("offline.txt")).unwrap(),
+        "daemon output differs from gentrack track"
+    );
+    let lat: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("lat.json")).unwrap()).unwrap();
+    assert_eq!(lat["count"], n);
+    assert!(lat["e2e_us"]["p50"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn frames_over_shared_memory_feed_appearance() {
+    let d = tmpdir("frames");
+    let p = prefix("fr");
+    let n = 25;
+    assert!(bin()
+        .args([
+            "sim",
+            "--scene",
+            "barn",
+            "--frames",
+            &n.to_string(),
+            "--seed",
+            "5",
+            "--render",
+            "--out"
+        ])
+        .arg(&d)
+        .status()
+        .unwrap()
+        .success());
+    let mut cfg = DaemonConfig::new("barn");
+    cfg.iox_prefix = p.clone();
+    cfg.frame_wait = Duration::from_secs(2);
+    let daemon = Daemon::start(cfg);
+    let tap = spawn_tap(&p, "barn", &d.join("tap.txt"), n, None);
+    let replay = bin()
+        .args([
+            "replay",
+            "--camera",
+            "barn",
+            "--iox-prefix",
+            &p,
+            "--fps",
+            "100",
+            "--wait-taps",
+            "1",
+            "--det",
+        ])
+        .arg(d.join("det.txt"))
+        .arg("--frames")
+        .arg(&d)
+        .spawn()
+        .unwrap();
+    assert!(wait(replay, Duration::from_secs(60)).success());
+    assert!(wait(tap, Duration::from_secs(60)).success());
+    let summary = daemon.stop();
+    assert_eq!(summary.frames, n as u64);
+    assert_eq!(
+        summary.frames_missing, 0,
+        "every list should have met its frame"
+    );
+    track_file(&d.join("det.txt"), Some(&d), &d.join("offline.txt"));
+    assert_eq!(
+        std::fs::read_to_string(d.join("tap.txt")).unwrap(),
+        std::fs::read_to_string(d.join("offline.txt")).unwrap()
+    );
+}
+
+#[test]
+fn daemon_binary_exits_cleanly_on_sigterm() {
+    let p = prefix("sig");
+    let d = tmpdir("sig");
+    let log = d.join("e2e.hlog");
+    let child = Command::new(env!("CARGO_BIN_EXE_gentrack").replace("gentrack", "gentrackd"))
+        .args(["--camera", "sig", "--iox-prefix", &p, "--histogram-log"])
+        .arg(&log)
+        .stderr(Stdio::null())
+        .spawn();
+    let Ok(child) = child else {
+        eprintln!("skipping: gentrackd binary not built beside gentrack");
+        return;
+    };
+    // Wait until the daemon's services exist (its detections subscriber is up).
+    let t0 = Instant::now();
+    let stats = bin()
+        .args([
+            "stats",
+            "--camera",
+            "sig",
+            "--iox-prefix",
+            &p,
+            "--count",
+            "1",
+        ])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let out = stats.wait_with_output().unwrap();
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("sig frames 0"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(t0.elapsed() < Duration::from_secs(30));
+    assert!(Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let status = wait(child, Duration::from_secs(20));
+    assert!(status.success(), "{status:?}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        text.contains("#[StartTime") || text.contains("Tag=e2e"),
+        "{text}"
+    );
+}

@@ -1,0 +1,366 @@
+//! gentrackd: tracks one camera's detection lists (and frames, when they come) arriving over
+//! iceoryx2 and publishes track lists and periodic latency statistics.
+//!
+//! [`run`] is the whole daemon; `main` only parses flags and installs logging, so tests boot the
+//! same `run` in-process beside real peer processes.
+
+use anyhow::{anyhow, Context, Result};
+use gentrack::{Detection, FrameInput, ImageView, Params, Threads, Tracker, Variant};
+use gentrack_wire as wire;
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// What one daemon serves.
+#[derive(Debug, Clone)]
+pub struct DaemonConfig {
+    /// Camera name: the `<camera>` of every service name.
+    pub camera: String,
+    /// iceoryx2 global prefix.
+    pub iox_prefix: String,
+    /// Tracker variant.
+    pub variant: Variant,
+    /// Tracker seed.
+    pub seed: u64,
+    /// Worker threads for per-target particle sampling and PSO.
+    pub threads: usize,
+    /// Wait for a frame with the same id as a detection list, at most this long; zero tracks
+    /// on detections alone without waiting.
+    pub frame_wait: Duration,
+    /// How often a stats snapshot is published and logged.
+    pub stats_interval: Duration,
+    /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
+    pub histogram_log: Option<std::path::PathBuf>,
+}
+
+impl DaemonConfig {
+    /// Embedded defaults for `camera`.
+    pub fn new(camera: &str) -> Self {
+        DaemonConfig {
+            camera: camera.to_string(),
+            iox_prefix: wire::prefix_from(None),
+            variant: Variant::Super,
+            seed: 0,
+            threads: 1,
+            frame_wait: Duration::ZERO,
+            stats_interval: Duration::from_secs(1),
+            histogram_log: None,
+        }
+    }
+}
+
+/// Totals at exit.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RunSummary {
+    /// Detection lists tracked.
+    pub frames: u64,
+    /// Track lists published.
+    pub published: u64,
+    /// Detections rejected as invalid.
+    pub rejected: u64,
+    /// Lists tracked without their frame.
+    pub frames_missing: u64,
+}
+
+struct Pending {
+    header: wire::DetectionListHeader,
+    detections: Vec<Detection>,
+    received: Instant,
+}
+
+fn hist() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds")
+}
+
+fn summary(h: &Histogram<u64>) -> wire::LatencySummary {
+    let us = |v: u64| v as f32 / 1000.0;
+    wire::LatencySummary {
+        p50_us: us(h.value_at_quantile(0.5)),
+        p99_us: us(h.value_at_quantile(0.99)),
+        p999_us: us(h.value_at_quantile(0.999)),
+        max_us: us(h.max()),
+    }
+}
+
+/// Runs the daemon until `shutdown` is set or SIGINT / SIGTERM arrives; finishes the list in
+/// flight, publishes final stats and returns the totals.
+pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
+    let config = wire::config(&cfg.iox_prefix).map_err(|e| anyhow!(e))?;
+    let node = NodeBuilder::new()
+        .config(&config)
+        .create::<ipc::Service>()
+        .context("creating the iceoryx2 node")?;
+    let svc = wire::Services::open(&node, &cfg.camera).map_err(|e| anyhow!(e))?;
+    let det_sub = svc
+        .detections
+        .subscriber_builder()
+        .create()
+        .context("detections subscriber")?;
+    let det_listener = svc
+        .detections_event
+        .listener_builder()
+        .create()
+        .context("detections listener")?;
+    let frame_sub = svc
+        .frames
+        .subscriber_builder()
+        .create()
+        .context("frames subscriber")?;
+    let frame_listener = svc
+        .frames_event
+        .listener_builder()
+        .create()
+        .context("frames listener")?;
+    let track_pub = svc
+        .tracks
+        .publisher_builder()
+        .initial_max_slice_len(wire::MAX_TRACKS)
+        .allocation_strategy(AllocationStrategy::PowerOfTwo)
+        .create()
+        .context("tracks publisher")?;
+    let track_notifier = svc
+        .tracks_event
+        .notifier_builder()
+        .create()
+        .context("tracks notifier")?;
+    let stats_pub = svc
+        .stats
+        .publisher_builder()
+        .create()
+        .context("stats publisher")?;
+    let stats_notifier = svc
+        .stats_event
+        .notifier_builder()
+        .create()
+        .context("stats notifier")?;
+
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .context("waitset")?;
+    let det_guard = waitset
+        .attach_notification(&det_listener)
+        .context("attach detections")?;
+    let frame_guard = waitset
+        .attach_notification(&frame_listener)
+        .context("attach frames")?;
+    let tick_guard = waitset
+        .attach_interval(cfg.stats_interval)
+        .context("attach stats interval")?;
+
+    let mut tracker =
+        Tracker::new(Params::for_variant(cfg.variant), cfg.seed).map_err(|e| anyhow!("{e}"))?;
+    let fan = Threads(cfg.threads.max(1));
+    let mut pending: VecDeque<Pending> = VecDeque::new();
+    let mut frames: VecDeque<iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>> =
+        VecDeque::new();
+    let (mut step_h, mut e2e_h, mut e2e_all) = (hist(), hist(), hist());
+    let mut sum = RunSummary::default();
+    let mut sequence = 0u64;
+    let (mut last_tick, mut frames_at_tick) = (Instant::now(), 0u64);
+    tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
+
+    let publish_stats = |sum: &RunSummary,
+                         step_h: &mut Histogram<u64>,
+                         e2e_h: &mut Histogram<u64>,
+                         last_tick: &mut Instant,
+                         frames_at_tick: &mut u64| {
+        let dt = last_tick.elapsed().as_secs_f64().max(1e-9);
+        let fps = (sum.frames - *frames_at_tick) as f64 / dt;
+        let snap = wire::StatsSnapshot {
+            taken_ns: wire::monotonic_ns(),
+            frames: sum.frames,
+            fps: fps as f32,
+            frames_missing: sum.frames_missing as u32,
+            dropped: 0,
+            rejected_detections: sum.rejected,
+            step: summary(step_h),
+            end_to_end: summary(e2e_h),
+        };
+        if let Err(e) = stats_pub.send_copy(snap) {
+            tracing::warn!("stats publish failed: {e:?}");
+        } else {
+            let _ = stats_notifier.notify();
+        }
+        tracing::info!(
+            camera = %cfg.camera,
+            fps = format!("{fps:.1}"),
+            e2e_p50_us = snap.end_to_end.p50_us,
+            e2e_p99_us = snap.end_to_end.p99_us,
+            e2e_p999_us = snap.end_to_end.p999_us,
+            e2e_max_us = snap.end_to_end.max_us,
+            step_p50_us = snap.step.p50_us,
+            "stats"
+        );
+        step_h.reset();
+        e2e_h.reset();
+        *last_tick = Instant::now();
+        *frames_at_tick = sum.frames;
+    };
+
+    loop {
+        let stop = shutdown.load(Ordering::Relaxed);
+        // Track every list whose frame is here, or whose wait is over.
+        while let Some(p) = pending.front() {
+            let want = p.header.frame_id;
+            while frames
+                .front()
+                .is_some_and(|f| f.user_header().frame_id < want)
+            {
+                frames.pop_front();
+            }
+            let frame = frames.iter().find(|f| f.user_header().frame_id == want);
+            let waited = p.received.elapsed() >= cfg.frame_wait;
+            if frame.is_none() && !waited && !stop {
+                break;
+            }
+            let p = pending.pop_front().expect("front exists");
+            let image = frame.and_then(|f| {
+                let h = f.user_header();
+                let fmt = wire::WirePixelFormat::from_u32(h.pixel_format)?;
+                ImageView::new(
+                    f.payload(),
+                    h.width as usize,
+                    h.height as usize,
+                    h.stride as usize,
+                    fmt.to_core(),
+                )
+                .ok()
+            });
+            if image.is_none() && !cfg.frame_wait.is_zero() {
+                sum.frames_missing += 1;
+            }
+            let size = (p.header.image_width > 0 && p.header.image_height > 0)
+                .then_some((p.header.image_width as f64, p.header.image_height as f64));
+            let t0 = Instant::now();
+            let out = tracker.step_with(
+                &FrameInput {
+                    frame: p.header.frame_id,
+                    detections: &p.detections,
+                    image,
+                    image_size: size,
+                },
+                &fan,
+            );
+            step_h.record((t0.elapsed().as_nanos() as u64).max(1)).ok();
+            sum.frames += 1;
+            sum.rejected += out.rejected as u64;
+            match track_pub.loan_slice_uninit(out.tracks.len()) {
+                Ok(mut s) => {
+                    let now = wire::monotonic_ns();
+                    *s.user_header_mut() = wire::TrackListHeader {
+                        frame_id: p.header.frame_id,
+                        capture_ns: p.header.capture_ns,
+                        publish_ns: now,
+                        sequence,
+                    };
+                    let s = s.write_from_fn(|i| wire::WireTrack::from_core(&out.tracks[i]));
+                    match s.send() {
+                        Ok(_) => {
+                            sequence += 1;
+                            sum.published += 1;
+                            let _ = track_notifier.notify();
+                            let e2e = now.saturating_sub(p.header.capture_ns).max(1);
+                            e2e_h.record(e2e).ok();
+                            e2e_all.record(e2e).ok();
+                        }
+                        Err(e) => {
+                            tracing::warn!("track list {} not sent: {e:?}", p.header.frame_id)
+                        }
+                    }
+                }
+                Err(e) => tracing::warn!("track list {} not loaned: {e:?}", p.header.frame_id),
+            }
+        }
+        if stop {
+            break;
+        }
+        let timeout = pending
+            .front()
+            .map(|p| cfg.frame_wait.saturating_sub(p.received.elapsed()))
+            .unwrap_or(Duration::from_millis(200))
+            .max(Duration::from_micros(100));
+        let mut tick = false;
+        let r = waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&det_guard) {
+                        let _ = det_listener.try_wait(|_| {});
+                    } else if id.has_event_from(&frame_guard) {
+                        let _ = frame_listener.try_wait(|_| {});
+                    } else if id.has_event_from(&tick_guard) {
+                        tick = true;
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .context("waitset")?;
+        // Drain the small topic before the big one.
+        while let Some(s) = det_sub.receive().context("receiving detections")? {
+            let header = *s.user_header();
+            let detections = s.payload().iter().map(|d| d.to_core()).collect();
+            pending.push_back(Pending {
+                header,
+                detections,
+                received: Instant::now(),
+            });
+        }
+        while let Some(f) = frame_sub.receive().context("receiving frames")? {
+            frames.push_back(f);
+            if frames.len() > wire::FRAME_BUFFER {
+                frames.pop_front();
+            }
+        }
+        if tick {
+            publish_stats(
+                &sum,
+                &mut step_h,
+                &mut e2e_h,
+                &mut last_tick,
+                &mut frames_at_tick,
+            );
+        }
+        if matches!(
+            r,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
+            tracing::info!("termination requested");
+            shutdown.store(true, Ordering::Relaxed);
+        }
+    }
+    publish_stats(
+        &sum,
+        &mut step_h,
+        &mut e2e_h,
+        &mut last_tick,
+        &mut frames_at_tick,
+    );
+    if let Some(path) = &cfg.histogram_log {
+        write_histogram_log(path, &e2e_all)
+            .with_context(|| format!("{}: cannot write histogram log", path.display()))?;
+    }
+    tracing::info!(
+        frames = sum.frames,
+        published = sum.published,
+        "gentrackd stopped"
+    );
+    Ok(sum)
+}
+
+fn write_histogram_log(path: &std::path::Path, h: &Histogram<u64>) -> Result<()> {
+    use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+    use hdrhistogram::serialization::V2DeflateSerializer;
+    let mut f = std::fs::File::create(path)?;
+    let mut ser = V2DeflateSerializer::new();
+    let mut w = IntervalLogWriterBuilder::new()
+        .add_comment("gentrackd end-to-end latency (capture -> publish), nanoseconds")
+        .with_max_value_divisor(1e3)
+        .begin_log_with(&mut f, &mut ser)
+        .map_err(|e| anyhow!("{e:?}"))?;
+    w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Tag::new("e2e"))
+        .map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}

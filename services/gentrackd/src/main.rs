@@ -1,0 +1,62 @@
+//! `gentrackd --camera NAME [--variant V] [--seed N] ...`: thin entry point over [`gentrackd::run`].
+
+use clap::Parser;
+use gentrackd::{run, DaemonConfig};
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "gentrackd",
+    version,
+    about = "GenTrack streaming daemon over iceoryx2"
+)]
+struct Args {
+    /// Camera name (services are gentrack/<camera>/...).
+    #[arg(long, default_value = "cam0")]
+    camera: String,
+    /// simple, strengthen or super.
+    #[arg(long, default_value = "super")]
+    variant: gentrack::Variant,
+    /// Tracker seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads for particle sampling and PSO.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Milliseconds to wait for the frame of a detection list (0: do not wait).
+    #[arg(long, default_value_t = 0)]
+    frame_wait_ms: u64,
+    /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
+    #[arg(long)]
+    iox_prefix: Option<String>,
+    /// Write an HdrHistogram interval log of end-to-end latency here at shutdown.
+    #[arg(long)]
+    histogram_log: Option<std::path::PathBuf>,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let a = Args::parse();
+    let mut cfg = DaemonConfig::new(&a.camera);
+    cfg.iox_prefix = gentrack_wire::prefix_from(a.iox_prefix.as_deref());
+    cfg.variant = a.variant;
+    cfg.seed = a.seed;
+    cfg.threads = a.threads;
+    cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
+    cfg.histogram_log = a.histogram_log;
+    let shutdown = AtomicBool::new(false);
+    match run(&cfg, &shutdown) {
+        Ok(_) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("gentrackd: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,410 @@
+//! The wire contract between gentrack processes: service names, QoS, and the `#[repr(C)]`
+//! zero-copy types with explicit, versioned type names. `docs/wire.md` gives the byte layouts
+//! for publishers written in other languages. Every process opens services through
+//! [`Services`] so that QoS settings always agree.
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+/// Version suffix of every type name; bump on any layout change so mismatched peers fail at
+/// connect time instead of misreading bytes.
+pub const WIRE_VERSION: u32 = 1;
+
+/// Header of a detection list (user header of `gentrack/<camera>/detections`).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.DetectionListHeader.v1")]
+#[repr(C)]
+pub struct DetectionListHeader {
+    /// Frame id from the detector, increasing by one per frame.
+    pub frame_id: u64,
+    /// Capture time of the frame, CLOCK_MONOTONIC nanoseconds.
+    pub capture_ns: u64,
+    /// Image width in pixels (0 if unknown).
+    pub image_width: u32,
+    /// Image height in pixels (0 if unknown).
+    pub image_height: u32,
+}
+
+/// One detection: top-left box in pixels, confidence, class id. Doubles, so a daemon tracks
+/// exactly what `gentrack track` reads from a file.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.Detection.v1")]
+#[repr(C)]
+pub struct WireDetection {
+    pub x: f64,
+    pub y: f64,
+    pub w: f64,
+    pub h: f64,
+    pub score: f64,
+    pub class_id: i32,
+    pub _pad: u32,
+}
+
+/// Pixel formats on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum WirePixelFormat {
+    Gray8 = 1,
+    Rgb8 = 2,
+    Bgr8 = 3,
+}
+
+impl WirePixelFormat {
+    /// From the header's number; `None` for an unknown format.
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            1 => Some(Self::Gray8),
+            2 => Some(Self::Rgb8),
+            3 => Some(Self::Bgr8),
+            _ => None,
+        }
+    }
+
+    /// The core's pixel format.
+    pub fn to_core(self) -> gentrack::PixelFormat {
+        match self {
+            Self::Gray8 => gentrack::PixelFormat::Gray8,
+            Self::Rgb8 => gentrack::PixelFormat::Rgb8,
+            Self::Bgr8 => gentrack::PixelFormat::Bgr8,
+        }
+    }
+}
+
+/// Header of a frame (user header of `gentrack/<camera>/frames`, payload `[u8]`).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.FrameHeader.v1")]
+#[repr(C)]
+pub struct FrameHeader {
+    pub frame_id: u64,
+    pub capture_ns: u64,
+    pub width: u32,
+    pub height: u32,
+    /// Bytes per row.
+    pub stride: u32,
+    /// A [`WirePixelFormat`] number.
+    pub pixel_format: u32,
+}
+
+/// Header of a track list (user header of `gentrack/<camera>/tracks`).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.TrackListHeader.v1")]
+#[repr(C)]
+pub struct TrackListHeader {
+    pub frame_id: u64,
+    /// Capture time of the frame the list belongs to (CLOCK_MONOTONIC ns).
+    pub capture_ns: u64,
+    /// When the daemon published the list (CLOCK_MONOTONIC ns).
+    pub publish_ns: u64,
+    /// Lists published on this service since the daemon started, from 0.
+    pub sequence: u64,
+}
+
+/// Track states on the wire.
+pub const TRACK_STRONG: u32 = 0;
+/// A track not matched this frame.
+pub const TRACK_WEAK: u32 = 1;
+/// A track started this frame.
+pub const TRACK_NEW: u32 = 2;
+
+/// One reported track.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.Track.v1")]
+#[repr(C)]
+pub struct WireTrack {
+    pub id: u64,
+    pub x: f64,
+    pub y: f64,
+    pub w: f64,
+    pub h: f64,
+    pub score: f64,
+    pub penalty: f64,
+    pub class_id: i32,
+    /// [`TRACK_STRONG`], [`TRACK_WEAK`] or [`TRACK_NEW`].
+    pub state: u32,
+    pub age: u32,
+    pub _pad: u32,
+}
+
+/// Latency percentiles of one stage in microseconds.
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.LatencySummary.v1")]
+#[repr(C)]
+pub struct LatencySummary {
+    pub p50_us: f32,
+    pub p99_us: f32,
+    pub p999_us: f32,
+    pub max_us: f32,
+}
+
+/// Periodic statistics of one camera (payload of `gentrack/<camera>/stats`).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.StatsSnapshot.v1")]
+#[repr(C)]
+pub struct StatsSnapshot {
+    /// CLOCK_MONOTONIC ns when the snapshot was taken.
+    pub taken_ns: u64,
+    /// Detection lists tracked since start.
+    pub frames: u64,
+    /// Frames per second over the last interval.
+    pub fps: f32,
+    /// Detection lists tracked without their frame because it did not come in time.
+    pub frames_missing: u32,
+    /// Detection lists the daemon could not take in (lost on the wire).
+    pub dropped: u64,
+    /// Detections rejected as invalid.
+    pub rejected_detections: u64,
+    /// Stages: tracker step, and capture to publish.
+    pub step: LatencySummary,
+    pub end_to_end: LatencySummary,
+}
+
+/// Current CLOCK_MONOTONIC time in nanoseconds, the clock of every timestamp on the wire.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec and CLOCK_MONOTONIC is always available on
+    // Linux; clock_gettime writes only into it.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Service name of a camera's topic.
+pub fn service_name(camera: &str, topic: &str) -> String {
+    format!("gentrack/{camera}/{topic}")
+}
+
+/// Most detections a list may carry (and the initial slice length of its publisher).
+pub const MAX_DETECTIONS: usize = 1024;
+/// Most tracks a list may carry initially; the publisher grows beyond it.
+pub const MAX_TRACKS: usize = 1024;
+/// Frame payloads start on 64-byte boundaries.
+pub const FRAME_ALIGNMENT: usize = 64;
+/// Queue depth of the detection subscriber (lists, about 8 s at 30 fps).
+pub const DETECTION_BUFFER: usize = 256;
+/// Queue depth of the frame subscriber.
+pub const FRAME_BUFFER: usize = 8;
+/// Queue depth of a track-list subscriber.
+pub const TRACK_BUFFER: usize = 256;
+
+/// iceoryx2 configuration with the given global prefix, so parallel runs never cross-talk.
+pub fn config(prefix: &str) -> Result<Config, String> {
+    let mut c = Config::default();
+    c.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|e| format!("iceoryx2 prefix '{prefix}': {e:?}"))?;
+    Ok(c)
+}
+
+/// The prefix from `--iox-prefix`, else `GENTRACK_IOX_PREFIX`, else `gentrack_`.
+pub fn prefix_from(arg: Option<&str>) -> String {
+    arg.map(str::to_string)
+        .or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok())
+        .unwrap_or_else(|| "gentrack_".into())
+}
+
+/// A camera's four topics, each with its event service.
+pub struct Services {
+    pub detections:
+        publish_subscribe::PortFactory<ipc::Service, [WireDetection], DetectionListHeader>,
+    pub detections_event: event::PortFactory<ipc::Service>,
+    pub frames: publish_subscribe::PortFactory<ipc::Service, [u8], FrameHeader>,
+    pub frames_event: event::PortFactory<ipc::Service>,
+    pub tracks: publish_subscribe::PortFactory<ipc::Service, [WireTrack], TrackListHeader>,
+    pub tracks_event: event::PortFactory<ipc::Service>,
+    pub stats: publish_subscribe::PortFactory<ipc::Service, StatsSnapshot, ()>,
+    pub stats_event: event::PortFactory<ipc::Service>,
+}
+
+fn name(camera: &str, topic: &str) -> Result<ServiceName, String> {
+    let n = service_name(camera, topic);
+    n.as_str()
+        .try_into()
+        .map_err(|e| format!("service name '{n}': {e:?}"))
+}
+
+impl Services {
+    /// Opens (or creates) every service of `camera` with the contract's QoS.
+    pub fn open(node: &Node<ipc::Service>, camera: &str) -> Result<Self, String> {
+        fn err<E: core::fmt::Debug>(camera: &str, t: &str) -> impl Fn(E) -> String {
+            let n = service_name(camera, t);
+            move |e| format!("service {n}: {e:?}")
+        }
+        let ev = |t: &str| -> Result<event::PortFactory<ipc::Service>, String> {
+            node.service_builder(&name(camera, t)?)
+                .event()
+                .max_notifiers(8)
+                .max_listeners(16)
+                .open_or_create()
+                .map_err(err(camera, t))
+        };
+        Ok(Services {
+            detections: node
+                .service_builder(&name(camera, "detections")?)
+                .publish_subscribe::<[WireDetection]>()
+                .user_header::<DetectionListHeader>()
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(DETECTION_BUFFER)
+                .history_size(0)
+                .max_publishers(4)
+                .max_subscribers(8)
+                .open_or_create()
+                .map_err(err(camera, "detections"))?,
+            detections_event: ev("detections")?,
+            frames: node
+                .service_builder(&name(camera, "frames")?)
+                .publish_subscribe::<[u8]>()
+                .user_header::<FrameHeader>()
+                .payload_alignment(Alignment::new(FRAME_ALIGNMENT).expect("power of two"))
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(FRAME_BUFFER)
+                .history_size(0)
+                .max_publishers(4)
+                .max_subscribers(8)
+                .open_or_create()
+                .map_err(err(camera, "frames"))?,
+            frames_event: ev("frames")?,
+            tracks: node
+                .service_builder(&name(camera, "tracks")?)
+                .publish_subscribe::<[WireTrack]>()
+                .user_header::<TrackListHeader>()
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(TRACK_BUFFER)
+                .history_size(0)
+                .max_publishers(2)
+                .max_subscribers(16)
+                .open_or_create()
+                .map_err(err(camera, "tracks"))?,
+            tracks_event: ev("tracks")?,
+            stats: node
+                .service_builder(&name(camera, "stats")?)
+                .publish_subscribe::<StatsSnapshot>()
+                .enable_safe_overflow(true)
+                .subscriber_max_buffer_size(16)
+                .history_size(1)
+                .max_publishers(2)
+                .max_subscribers(16)
+                .open_or_create()
+                .map_err(err(camera, "stats"))?,
+            stats_event: ev("stats")?,
+        })
+    }
+}
+
+impl WireDetection {
+    /// To the core's detection.
+    pub fn to_core(&self) -> gentrack::Detection {
+        gentrack::Detection {
+            bbox: gentrack::Bbox::from_tlwh(self.x, self.y, self.w, self.h),
+            score: self.score,
+            class_id: self.class_id,
+        }
+    }
+
+    /// From the core's detection.
+    pub fn from_core(d: &gentrack::Detection) -> Self {
+        let [x, y, w, h] = d.bbox.to_tlwh();
+        WireDetection {
+            x,
+            y,
+            w,
+            h,
+            score: d.score,
+            class_id: d.class_id,
+            _pad: 0,
+        }
+    }
+}
+
+impl WireTrack {
+    /// From a reported track.
+    pub fn from_core(t: &gentrack::TrackOutput) -> Self {
+        let [x, y, w, h] = t.bbox.to_tlwh();
+        let state = match t.state {
+            gentrack::TrackState::Strong => TRACK_STRONG,
+            gentrack::TrackState::Weak => TRACK_WEAK,
+            gentrack::TrackState::New => TRACK_NEW,
+        };
+        WireTrack {
+            id: t.id,
+            x,
+            y,
+            w,
+            h,
+            score: t.score,
+            penalty: t.penalty,
+            class_id: t.class_id,
+            state,
+            age: t.age,
+            _pad: 0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, size_of};
+
+    /// Pins the byte layout that docs/wire.md documents for other languages.
+    #[test]
+    fn layouts_and_type_names_are_pinned() {
+        assert_eq!(
+            (
+                size_of::<DetectionListHeader>(),
+                align_of::<DetectionListHeader>()
+            ),
+            (24, 8)
+        );
+        assert_eq!(
+            (size_of::<WireDetection>(), align_of::<WireDetection>()),
+            (48, 8)
+        );
+        assert_eq!(
+            (size_of::<FrameHeader>(), align_of::<FrameHeader>()),
+            (32, 8)
+        );
+        assert_eq!(
+            (size_of::<TrackListHeader>(), align_of::<TrackListHeader>()),
+            (32, 8)
+        );
+        assert_eq!((size_of::<WireTrack>(), align_of::<WireTrack>()), (72, 8));
+        assert_eq!(
+            (size_of::<LatencySummary>(), align_of::<LatencySummary>()),
+            (16, 4)
+        );
+        assert_eq!(
+            (size_of::<StatsSnapshot>(), align_of::<StatsSnapshot>()),
+            (72, 8)
+        );
+        // SAFETY: type_name only returns a static string.
+        let names = unsafe {
+            [
+                DetectionListHeader::type_name(),
+                WireDetection::type_name(),
+                FrameHeader::type_name(),
+                TrackListHeader::type_name(),
+                WireTrack::type_name(),
+                StatsSnapshot::type_name(),
+            ]
+        };
+        assert_eq!(
+            names,
+            [
+                "gentrack.DetectionListHeader.v1",
+                "gentrack.Detection.v1",
+                "gentrack.FrameHeader.v1",
+                "gentrack.TrackListHeader.v1",
+                "gentrack.Track.v1",
+                "gentrack.StatsSnapshot.v1"
+            ]
+        );
+    }
+
+    #[test]
+    fn clock_is_monotonic() {
+        let a = monotonic_ns();
+        let b = monotonic_ns();
+        assert!(b >= a && a > 0);
+    }
+}
