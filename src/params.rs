@@ -398,6 +398,138 @@ impl Params {
         Ok(())
     }
 
+    /// Every name [`Params::set`] accepts.
+    pub const NAMES: &'static [&'static str] = &[
+        "particles",
+        "pso_iterations",
+        "eta",
+        "phi_p",
+        "phi_g",
+        "pso_step_max",
+        "sigma_0",
+        "eps_x",
+        "eps_v",
+        "lambda_x",
+        "lambda_v",
+        "ux_max",
+        "uv_max",
+        "v_max",
+        "velocity_window",
+        "size_velocity",
+        "lambda_p",
+        "lambda_d",
+        "lambda_h",
+        "motion_gate",
+        "gate_growth",
+        "gate_adapt",
+        "unmatched_cost",
+        "new_track_conf",
+        "min_conf",
+        "lambda_s",
+        "sigma_h",
+        "sigma_p",
+        "sigma_i",
+        "xi_p",
+        "rho_re",
+        "max_age",
+        "young_hits",
+        "young_max_age",
+        "min_hits",
+        "border_margin",
+        "border_age_step",
+        "report_weak_frames",
+        "nei_expand",
+        "sigma_s",
+        "hog_samples",
+        "hog_bins",
+        "resample",
+        "particle_init",
+    ];
+
+    /// Sets the field `name` from text (a number, or `global`/`discard` for `resample` and
+    /// `optimum`/`particles` for `particle_init`). Range checks are left to [`Params::validate`].
+    pub fn set(&mut self, name: &str, value: &str) -> Result<(), ParamError> {
+        let field: &'static str = Self::NAMES
+            .iter()
+            .find(|n| **n == name)
+            .copied()
+            .ok_or_else(|| ParamError {
+                field: "name",
+                message: format!("unknown parameter '{name}'"),
+            })?;
+        let bad = |what: &str| ParamError {
+            field,
+            message: format!("'{value}' is not {what}"),
+        };
+        let num = || value.trim().parse::<f64>().map_err(|_| bad("a number"));
+        let whole = || {
+            value
+                .trim()
+                .parse::<u32>()
+                .map_err(|_| bad("a whole number"))
+        };
+        match name {
+            "particles" => self.particles = whole()? as usize,
+            "pso_iterations" => self.pso_iterations = whole()? as usize,
+            "eta" => self.eta = num()?,
+            "phi_p" => self.phi_p = num()?,
+            "phi_g" => self.phi_g = num()?,
+            "pso_step_max" => self.pso_step_max = num()?,
+            "sigma_0" => self.sigma_0 = num()?,
+            "eps_x" => self.eps_x = num()?,
+            "eps_v" => self.eps_v = num()?,
+            "lambda_x" => self.lambda_x = num()?,
+            "lambda_v" => self.lambda_v = num()?,
+            "ux_max" => self.ux_max = num()?,
+            "uv_max" => self.uv_max = num()?,
+            "v_max" => self.v_max = num()?,
+            "velocity_window" => self.velocity_window = whole()? as usize,
+            "size_velocity" => self.size_velocity = num()?,
+            "lambda_p" => self.lambda_p = num()?,
+            "lambda_d" => self.lambda_d = num()?,
+            "lambda_h" => self.lambda_h = num()?,
+            "motion_gate" => self.motion_gate = num()?,
+            "gate_growth" => self.gate_growth = num()?,
+            "gate_adapt" => self.gate_adapt = num()?,
+            "unmatched_cost" => self.unmatched_cost = num()?,
+            "new_track_conf" => self.new_track_conf = num()?,
+            "min_conf" => self.min_conf = num()?,
+            "lambda_s" => self.lambda_s = num()?,
+            "sigma_h" => self.sigma_h = num()?,
+            "sigma_p" => self.sigma_p = num()?,
+            "sigma_i" => self.sigma_i = num()?,
+            "xi_p" => self.xi_p = num()?,
+            "rho_re" => self.rho_re = num()?,
+            "max_age" => self.max_age = whole()?,
+            "young_hits" => self.young_hits = whole()?,
+            "young_max_age" => self.young_max_age = whole()?,
+            "min_hits" => self.min_hits = whole()?,
+            "border_margin" => self.border_margin = num()?,
+            "border_age_step" => self.border_age_step = whole()?,
+            "report_weak_frames" => self.report_weak_frames = whole()?,
+            "nei_expand" => self.nei_expand = num()?,
+            "sigma_s" => self.sigma_s = num()?,
+            "hog_samples" => self.hog_samples = whole()? as usize,
+            "hog_bins" => self.hog_bins = whole()? as usize,
+            "resample" => {
+                self.resample = match value {
+                    "global" => Resample::Global,
+                    "discard" => Resample::Discard,
+                    _ => return Err(bad("global or discard")),
+                }
+            }
+            "particle_init" => {
+                self.particle_init = match value {
+                    "optimum" => ParticleInit::FromOptimum,
+                    "particles" => ParticleInit::FromParticles,
+                    _ => return Err(bad("optimum or particles")),
+                }
+            }
+            _ => unreachable!("name checked above"),
+        }
+        Ok(())
+    }
+
     /// (sigma_h, sigma_p, sigma_i) as used by this variant: Strengthen has no social term, so its
     /// history and exploration weights are renormalised to sum to 1.
     pub fn fitness_weights(&self) -> (f64, f64, f64) {
@@ -439,6 +571,26 @@ mod tests {
             ..Params::default()
         };
         assert_eq!(p.validate().unwrap_err().field, "phi_g");
+    }
+
+    #[test]
+    fn set_by_name() {
+        let mut p = Params::default();
+        p.set("max_age", "45").unwrap();
+        p.set("eta", "0.7").unwrap();
+        p.set("resample", "discard").unwrap();
+        assert_eq!((p.max_age, p.eta, p.resample), (45, 0.7, Resample::Discard));
+        assert_eq!(
+            p.set("nope", "1").unwrap_err().message,
+            "unknown parameter 'nope'"
+        );
+        assert_eq!(p.set("max_age", "x").unwrap_err().field, "max_age");
+        for n in Params::NAMES {
+            assert!(
+                p.set(n, "1").is_ok() || p.set(n, "global").is_ok() || p.set(n, "optimum").is_ok(),
+                "{n}"
+            );
+        }
     }
 
     #[test]

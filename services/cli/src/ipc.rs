@@ -141,7 +141,9 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
-        let capture_ns = wire::monotonic_ns();
+        // The capture stamp is taken once the frame is in shared memory, as a camera writing
+        // into a loaned sample would have it; without frames, just before publishing.
+        let mut capture_ns = wire::monotonic_ns();
         if with_frames {
             let img: Option<(Vec<u8>, u32, u32, u32, wire::WirePixelFormat)> =
                 if let Some(seq) = &sim {
@@ -167,7 +169,9 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
                     None
                 };
             if let Some((data, w, h, stride, fmt)) = img {
-                let mut s = frame_pub.loan_slice_uninit(data.len())?;
+                let s = frame_pub.loan_slice_uninit(data.len())?;
+                let mut s = s.write_from_slice(&data);
+                capture_ns = wire::monotonic_ns();
                 *s.user_header_mut() = wire::FrameHeader {
                     frame_id,
                     capture_ns,
@@ -176,7 +180,6 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
                     stride,
                     pixel_format: fmt as u32,
                 };
-                let s = s.write_from_slice(&data);
                 s.send()?;
                 frame_note.notify()?;
                 buf = data;
@@ -324,8 +327,8 @@ pub fn stats(a: StatsArgs) -> Result<()> {
         while let Some(s) = sub.receive()? {
             let x = s.payload();
             println!(
-                "{} frames {} fps {:.1} e2e p50 {:.0} us p99 {:.0} us p99.9 {:.0} us max {:.0} us | step p50 {:.0} us p99 {:.0} us | rejected {} missing-frames {}",
-                a.camera, x.frames, x.fps, x.end_to_end.p50_us, x.end_to_end.p99_us, x.end_to_end.p999_us, x.end_to_end.max_us, x.step.p50_us, x.step.p99_us, x.rejected_detections, x.frames_missing
+                "{} frames {} fps {:.1} e2e p50 {:.0} us p99 {:.0} us p99.9 {:.0} us max {:.0} us | ingest p50 {:.0} us p99 {:.0} us | step p50 {:.0} us p99 {:.0} us | rejected {} missing-frames {}",
+                a.camera, x.frames, x.fps, x.end_to_end.p50_us, x.end_to_end.p99_us, x.end_to_end.p999_us, x.end_to_end.max_us, x.ingest.p50_us, x.ingest.p99_us, x.step.p50_us, x.step.p99_us, x.rejected_detections, x.frames_missing
             );
             n += 1;
             if a.count.is_some_and(|c| n >= c) {

@@ -36,79 +36,14 @@ pub struct Args {
     set: Vec<String>,
 }
 
-/// Applies `NAME=VALUE` overrides to the numeric fields of `p`.
+/// Applies `NAME=VALUE` overrides (see `Params::set`).
 pub fn apply_overrides(p: &mut Params, sets: &[String]) -> Result<()> {
     for s in sets {
         let (k, v) = s
             .split_once('=')
             .ok_or_else(|| anyhow!("--set {s}: expected NAME=VALUE"))?;
-        let f = || {
-            v.parse::<f64>()
-                .map_err(|_| anyhow!("--set {k}: '{v}' is not a number"))
-        };
-        let u = || {
-            v.parse::<u32>()
-                .map_err(|_| anyhow!("--set {k}: '{v}' is not a whole number"))
-        };
-        match k {
-            "particles" => p.particles = u()? as usize,
-            "pso_iterations" => p.pso_iterations = u()? as usize,
-            "eta" => p.eta = f()?,
-            "phi_p" => p.phi_p = f()?,
-            "phi_g" => p.phi_g = f()?,
-            "pso_step_max" => p.pso_step_max = f()?,
-            "sigma_0" => p.sigma_0 = f()?,
-            "eps_x" => p.eps_x = f()?,
-            "eps_v" => p.eps_v = f()?,
-            "lambda_x" => p.lambda_x = f()?,
-            "lambda_v" => p.lambda_v = f()?,
-            "ux_max" => p.ux_max = f()?,
-            "uv_max" => p.uv_max = f()?,
-            "v_max" => p.v_max = f()?,
-            "velocity_window" => p.velocity_window = u()? as usize,
-            "size_velocity" => p.size_velocity = f()?,
-            "lambda_p" => p.lambda_p = f()?,
-            "lambda_d" => p.lambda_d = f()?,
-            "lambda_h" => p.lambda_h = f()?,
-            "motion_gate" => p.motion_gate = f()?,
-            "gate_growth" => p.gate_growth = f()?,
-            "gate_adapt" => p.gate_adapt = f()?,
-            "unmatched_cost" => p.unmatched_cost = f()?,
-            "new_track_conf" => p.new_track_conf = f()?,
-            "min_conf" => p.min_conf = f()?,
-            "lambda_s" => p.lambda_s = f()?,
-            "sigma_h" => p.sigma_h = f()?,
-            "sigma_p" => p.sigma_p = f()?,
-            "sigma_i" => p.sigma_i = f()?,
-            "xi_p" => p.xi_p = f()?,
-            "rho_re" => p.rho_re = f()?,
-            "max_age" => p.max_age = u()?,
-            "young_hits" => p.young_hits = u()?,
-            "young_max_age" => p.young_max_age = u()?,
-            "min_hits" => p.min_hits = u()?,
-            "border_margin" => p.border_margin = f()?,
-            "border_age_step" => p.border_age_step = u()?,
-            "report_weak_frames" => p.report_weak_frames = u()?,
-            "nei_expand" => p.nei_expand = f()?,
-            "sigma_s" => p.sigma_s = f()?,
-            "hog_samples" => p.hog_samples = u()? as usize,
-            "hog_bins" => p.hog_bins = u()? as usize,
-            "resample" => {
-                p.resample = match v {
-                    "global" => gentrack::Resample::Global,
-                    "discard" => gentrack::Resample::Discard,
-                    _ => bail!("--set resample: '{v}' is not global or discard"),
-                }
-            }
-            "particle_init" => {
-                p.particle_init = match v {
-                    "optimum" => gentrack::ParticleInit::FromOptimum,
-                    "particles" => gentrack::ParticleInit::FromParticles,
-                    _ => bail!("--set particle_init: '{v}' is not optimum or particles"),
-                }
-            }
-            _ => bail!("--set {k}: unknown parameter"),
-        }
+        p.set(k.trim(), v.trim())
+            .map_err(|e| anyhow!("--set {s}: {e}"))?;
     }
     Ok(())
 }

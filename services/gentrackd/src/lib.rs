@@ -4,6 +4,8 @@
 //! [`run`] is the whole daemon; `main` only parses flags and installs logging, so tests boot the
 //! same `run` in-process beside real peer processes.
 
+pub mod config;
+
 use anyhow::{anyhow, Context, Result};
 use gentrack::{Detection, FrameInput, ImageView, Params, Threads, Tracker, Variant};
 use gentrack_wire as wire;
@@ -25,6 +27,8 @@ pub struct DaemonConfig {
     pub variant: Variant,
     /// Tracker seed.
     pub seed: u64,
+    /// Tracker parameters (defaults of `variant` unless configured).
+    pub params: Params,
     /// Worker threads for per-target particle sampling and PSO.
     pub threads: usize,
     /// Wait for a frame with the same id as a detection list, at most this long; zero tracks
@@ -44,6 +48,7 @@ impl DaemonConfig {
             iox_prefix: wire::prefix_from(None),
             variant: Variant::Super,
             seed: 0,
+            params: Params::for_variant(Variant::Super),
             threads: 1,
             frame_wait: Duration::ZERO,
             stats_interval: Duration::from_secs(1),
@@ -53,7 +58,7 @@ impl DaemonConfig {
 }
 
 /// Totals at exit.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunSummary {
     /// Detection lists tracked.
     pub frames: u64,
@@ -63,6 +68,17 @@ pub struct RunSummary {
     pub rejected: u64,
     /// Lists tracked without their frame.
     pub frames_missing: u64,
+    /// Capture-to-publish latency over the whole run.
+    pub end_to_end: LatencyTotals,
+}
+
+/// Whole-run latency percentiles in microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LatencyTotals {
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
 }
 
 struct Pending {
@@ -150,19 +166,19 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         .attach_interval(cfg.stats_interval)
         .context("attach stats interval")?;
 
-    let mut tracker =
-        Tracker::new(Params::for_variant(cfg.variant), cfg.seed).map_err(|e| anyhow!("{e}"))?;
+    let mut tracker = Tracker::new(cfg.params.clone(), cfg.seed).map_err(|e| anyhow!("{e}"))?;
     let fan = Threads(cfg.threads.max(1));
     let mut pending: VecDeque<Pending> = VecDeque::new();
     let mut frames: VecDeque<iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>> =
         VecDeque::new();
-    let (mut step_h, mut e2e_h, mut e2e_all) = (hist(), hist(), hist());
+    let (mut ingest_h, mut step_h, mut e2e_h, mut e2e_all) = (hist(), hist(), hist(), hist());
     let mut sum = RunSummary::default();
     let mut sequence = 0u64;
     let (mut last_tick, mut frames_at_tick) = (Instant::now(), 0u64);
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
 
     let publish_stats = |sum: &RunSummary,
+                         ingest_h: &mut Histogram<u64>,
                          step_h: &mut Histogram<u64>,
                          e2e_h: &mut Histogram<u64>,
                          last_tick: &mut Instant,
@@ -176,6 +192,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             frames_missing: sum.frames_missing as u32,
             dropped: 0,
             rejected_detections: sum.rejected,
+            ingest: summary(ingest_h),
             step: summary(step_h),
             end_to_end: summary(e2e_h),
         };
@@ -191,9 +208,12 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             e2e_p99_us = snap.end_to_end.p99_us,
             e2e_p999_us = snap.end_to_end.p999_us,
             e2e_max_us = snap.end_to_end.max_us,
+            ingest_p50_us = snap.ingest.p50_us,
+            ingest_p99_us = snap.ingest.p99_us,
             step_p50_us = snap.step.p50_us,
             "stats"
         );
+        ingest_h.reset();
         step_h.reset();
         e2e_h.reset();
         *last_tick = Instant::now();
@@ -301,6 +321,13 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         // Drain the small topic before the big one.
         while let Some(s) = det_sub.receive().context("receiving detections")? {
             let header = *s.user_header();
+            ingest_h
+                .record(
+                    wire::monotonic_ns()
+                        .saturating_sub(header.capture_ns)
+                        .max(1),
+                )
+                .ok();
             let detections = s.payload().iter().map(|d| d.to_core()).collect();
             pending.push_back(Pending {
                 header,
@@ -317,6 +344,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         if tick {
             publish_stats(
                 &sum,
+                &mut ingest_h,
                 &mut step_h,
                 &mut e2e_h,
                 &mut last_tick,
@@ -333,11 +361,19 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     }
     publish_stats(
         &sum,
+        &mut ingest_h,
         &mut step_h,
         &mut e2e_h,
         &mut last_tick,
         &mut frames_at_tick,
     );
+    let q = |x: f64| e2e_all.value_at_quantile(x) as f64 / 1000.0;
+    sum.end_to_end = LatencyTotals {
+        p50_us: q(0.5),
+        p99_us: q(0.99),
+        p999_us: q(0.999),
+        max_us: e2e_all.max() as f64 / 1000.0,
+    };
     if let Some(path) = &cfg.histogram_log {
         write_histogram_log(path, &e2e_all)
             .with_context(|| format!("{}: cannot write histogram log", path.display()))?;
@@ -348,6 +384,29 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         "gentrackd stopped"
     );
     Ok(sum)
+}
+
+/// Serves every camera on its own thread until `shutdown` is set or a termination signal
+/// arrives; a failing camera stops the others too.
+pub fn run_all(cfgs: &[DaemonConfig], shutdown: &AtomicBool) -> Result<Vec<RunSummary>> {
+    std::thread::scope(|s| {
+        let handles: Vec<_> = cfgs
+            .iter()
+            .map(|c| {
+                s.spawn(move || {
+                    let r = run(c, shutdown);
+                    if r.is_err() {
+                        shutdown.store(true, Ordering::Relaxed);
+                    }
+                    r.with_context(|| format!("camera {}", c.camera))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().map_err(|_| anyhow!("camera thread panicked"))?)
+            .collect()
+    })
 }
 
 fn write_histogram_log(path: &std::path::Path, h: &Histogram<u64>) -> Result<()> {

@@ -1,7 +1,7 @@
 //! `gentrackd --camera NAME [--variant V] [--seed N] ...`: thin entry point over [`gentrackd::run`].
 
 use clap::Parser;
-use gentrackd::{run, DaemonConfig};
+use gentrackd::{run_all, DaemonConfig};
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -31,6 +31,13 @@ struct Args {
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
+    /// Serve the cameras of this TOML file (see deploy/gentrackd.toml); other flags but
+    /// --iox-prefix are then ignored.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// Validate the configuration and exit.
+    #[arg(long)]
+    check_config: bool,
     /// Write an HdrHistogram interval log of end-to-end latency here at shutdown.
     #[arg(long)]
     histogram_log: Option<std::path::PathBuf>,
@@ -44,15 +51,43 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let a = Args::parse();
-    let mut cfg = DaemonConfig::new(&a.camera);
-    cfg.iox_prefix = gentrack_wire::prefix_from(a.iox_prefix.as_deref());
-    cfg.variant = a.variant;
-    cfg.seed = a.seed;
-    cfg.threads = a.threads;
-    cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
-    cfg.histogram_log = a.histogram_log;
+    let prefix = a
+        .iox_prefix
+        .clone()
+        .or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok());
+    let cfgs = match &a.config {
+        Some(path) => match gentrackd::config::load(path, prefix) {
+            Ok(c) => c,
+            Err(e) => {
+                eprintln!("gentrackd: {e}");
+                return ExitCode::FAILURE;
+            }
+        },
+        None => {
+            let mut cfg = DaemonConfig::new(&a.camera);
+            cfg.iox_prefix = gentrack_wire::prefix_from(a.iox_prefix.as_deref());
+            cfg.variant = a.variant;
+            cfg.params = gentrack::Params::for_variant(a.variant);
+            cfg.seed = a.seed;
+            cfg.threads = a.threads;
+            cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
+            cfg.histogram_log = a.histogram_log.clone();
+            vec![cfg]
+        }
+    };
+    if a.check_config {
+        println!(
+            "gentrackd: configuration valid: {} camera(s): {}",
+            cfgs.len(),
+            cfgs.iter()
+                .map(|c| c.camera.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        return ExitCode::SUCCESS;
+    }
     let shutdown = AtomicBool::new(false);
-    match run(&cfg, &shutdown) {
+    match run_all(&cfgs, &shutdown) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("gentrackd: {e:#}");

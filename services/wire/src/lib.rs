@@ -1,5 +1,5 @@
 //! The wire contract between gentrack processes: service names, QoS, and the `#[repr(C)]`
-//! zero-copy types with explicit, versioned type names. `docs/wire.md` gives the byte layouts
+//! zero-copy types with explicit, versioned type names. `services/wire/README.md` gives the byte layouts
 //! for publishers written in other languages. Every process opens services through
 //! [`Services`] so that QoS settings always agree.
 
@@ -153,7 +153,8 @@ pub struct StatsSnapshot {
     pub dropped: u64,
     /// Detections rejected as invalid.
     pub rejected_detections: u64,
-    /// Stages: tracker step, and capture to publish.
+    /// Stages: capture to receipt by the daemon, the tracker step, and capture to publish.
+    pub ingest: LatencySummary,
     pub step: LatencySummary,
     pub end_to_end: LatencySummary,
 }
@@ -346,7 +347,7 @@ mod tests {
     use super::*;
     use core::mem::{align_of, size_of};
 
-    /// Pins the byte layout that docs/wire.md documents for other languages.
+    /// Pins the byte layout that README.md documents for other languages.
     #[test]
     fn layouts_and_type_names_are_pinned() {
         assert_eq!(

@@ -1,0 +1,244 @@
+//! End-to-end latency of the streaming path: detector (replay) -> gentrackd -> subscriber, all
+//! over real iceoryx2 services, daemons booted in-process through `gentrackd::run_all`, each
+//! peer on its own thread with its own node.
+//!
+//! usage: e2e [--cameras N] [--frames] [--fps F] [--lists K] [--variant V]
+//!
+//! The detections are the synthetic crowd scene (22 walking people). With --frames every list
+//! is preceded by a 1920x1080 RGB frame: 30 rendered frames are reused in turn, written into
+//! the loaned shared-memory sample before the capture stamp is taken, as a camera that writes
+//! into shared memory would. The e2e figure is capture stamp -> receipt by the subscriber; the
+//! step figure is the same tracker run offline on one thread on the same input.
+
+use gentrack::sim::{generate, render, Scene};
+use gentrack::{FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
+use gentrack_wire as wire;
+use gentrackd::{run_all, DaemonConfig};
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const W: usize = 1920;
+const H: usize = 1080;
+
+fn hist() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 600_000_000_000, 3).unwrap()
+}
+
+fn us(h: &Histogram<u64>, q: f64) -> f64 {
+    h.value_at_quantile(q) as f64 / 1000.0
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let get = |k: &str| {
+        args.iter()
+            .position(|a| a == k)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let cameras: usize = get("--cameras").map(|v| v.parse().unwrap()).unwrap_or(1);
+    let with_frames = args.iter().any(|a| a == "--frames");
+    let fps: f64 = get("--fps").map(|v| v.parse().unwrap()).unwrap_or(30.0);
+    let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
+    let variant: Variant = get("--variant")
+        .map(|v| v.parse().unwrap())
+        .unwrap_or(Variant::Super);
+    let prefix = format!("gte2e{}_", std::process::id());
+
+    let seq = Arc::new(generate(Scene::Crowd, lists, 1));
+    let frames: Arc<Vec<Vec<u8>>> = Arc::new(if with_frames {
+        (0..30)
+            .map(|k| {
+                let mut b = Vec::new();
+                render(&seq, k, &mut b);
+                b
+            })
+            .collect()
+    } else {
+        Vec::new()
+    });
+
+    // The tracker's own step time on the same input, one thread.
+    let mut step = hist();
+    let mut t = Tracker::new(Params::for_variant(variant), 0).unwrap();
+    for (k, f) in seq.frames.iter().enumerate() {
+        let image = with_frames
+            .then(|| ImageView::new(&frames[k % 30], W, H, W * 3, PixelFormat::Rgb8).unwrap());
+        let t0 = Instant::now();
+        t.step(&FrameInput {
+            frame: k as u64 + 1,
+            detections: &f.detections,
+            image,
+            image_size: Some((W as f64, H as f64)),
+        });
+        step.record(t0.elapsed().as_nanos() as u64).unwrap();
+    }
+
+    let cfgs: Vec<DaemonConfig> = (0..cameras)
+        .map(|c| {
+            let mut d = DaemonConfig::new(&format!("cam{c}"));
+            d.iox_prefix = prefix.clone();
+            d.variant = variant;
+            d.params = Params::for_variant(variant);
+            d.frame_wait = if with_frames {
+                Duration::from_millis(50)
+            } else {
+                Duration::ZERO
+            };
+            d
+        })
+        .collect();
+    let stop = Arc::new(AtomicBool::new(false));
+    let daemon = {
+        let (cfgs, stop) = (cfgs.clone(), stop.clone());
+        std::thread::spawn(move || run_all(&cfgs, &stop).unwrap())
+    };
+    let taps: Vec<_> = (0..cameras)
+        .map(|c| {
+            let prefix = prefix.clone();
+            std::thread::spawn(move || tap(&prefix, &format!("cam{c}"), lists))
+        })
+        .collect();
+    let replays: Vec<_> = (0..cameras)
+        .map(|c| {
+            let (prefix, seq, frames) = (prefix.clone(), seq.clone(), frames.clone());
+            std::thread::spawn(move || replay(&prefix, &format!("cam{c}"), &seq, &frames, fps))
+        })
+        .collect();
+    for r in replays {
+        r.join().unwrap();
+    }
+    let mut e2e = hist();
+    let mut received = 0;
+    let mut gaps = 0;
+    for t in taps {
+        let (h, n, g) = t.join().unwrap();
+        e2e.add(&h).unwrap();
+        received += n;
+        gaps += g;
+    }
+    stop.store(true, Ordering::Relaxed);
+    let sums = daemon.join().unwrap();
+    let tracked: u64 = sums.iter().map(|s| s.frames).sum();
+    let missing: u64 = sums.iter().map(|s| s.frames_missing).sum();
+    let d99 = sums.iter().map(|s| s.end_to_end.p99_us).fold(0.0, f64::max);
+    let d50 = sums.iter().map(|s| s.end_to_end.p50_us).fold(0.0, f64::max);
+    println!(
+        "| {cameras} | {} | {fps} | {} | {received} | {tracked} | {gaps} | {missing} | {d50:.0} | {d99:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |",
+        if with_frames { "1920x1080 RGB" } else { "none" },
+        lists * cameras,
+        us(&e2e, 0.5),
+        us(&e2e, 0.99),
+        us(&e2e, 0.999),
+        e2e.max() as f64 / 1000.0,
+        us(&step, 0.5),
+        us(&step, 0.99),
+    );
+}
+
+fn node(prefix: &str) -> Node<ipc::Service> {
+    NodeBuilder::new()
+        .config(&wire::config(prefix).unwrap())
+        .create::<ipc::Service>()
+        .unwrap()
+}
+
+fn replay(prefix: &str, camera: &str, seq: &gentrack::sim::Sequence, frames: &[Vec<u8>], fps: f64) {
+    let node = node(prefix);
+    let svc = wire::Services::open(&node, camera).unwrap();
+    let dp = svc
+        .detections
+        .publisher_builder()
+        .initial_max_slice_len(wire::MAX_DETECTIONS)
+        .create()
+        .unwrap();
+    let dn = svc.detections_event.notifier_builder().create().unwrap();
+    let fp = svc
+        .frames
+        .publisher_builder()
+        .initial_max_slice_len(W * H * 3)
+        .max_loaned_samples(2)
+        .create()
+        .unwrap();
+    let fnote = svc.frames_event.notifier_builder().create().unwrap();
+    let t0 = Instant::now();
+    while svc.detections.dynamic_config().number_of_subscribers() == 0
+        || svc.tracks.dynamic_config().number_of_subscribers() == 0
+    {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no daemon or tap");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let period = Duration::from_secs_f64(1.0 / fps);
+    let start = Instant::now();
+    for (k, f) in seq.frames.iter().enumerate() {
+        if let Some(w) = (start + period * k as u32).checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+        let frame_id = k as u64 + 1;
+        let mut capture_ns = wire::monotonic_ns();
+        if !frames.is_empty() {
+            let s = fp.loan_slice_uninit(W * H * 3).unwrap();
+            let mut s = s.write_from_slice(&frames[k % frames.len()]);
+            capture_ns = wire::monotonic_ns();
+            *s.user_header_mut() = wire::FrameHeader {
+                frame_id,
+                capture_ns,
+                width: W as u32,
+                height: H as u32,
+                stride: (W * 3) as u32,
+                pixel_format: wire::WirePixelFormat::Rgb8 as u32,
+            };
+            s.send().unwrap();
+            fnote.notify().unwrap();
+        }
+        let mut s = dp.loan_slice_uninit(f.detections.len()).unwrap();
+        *s.user_header_mut() = wire::DetectionListHeader {
+            frame_id,
+            capture_ns,
+            image_width: W as u32,
+            image_height: H as u32,
+        };
+        let s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
+        s.send().unwrap();
+        dn.notify().unwrap();
+    }
+}
+
+fn tap(prefix: &str, camera: &str, lists: usize) -> (Histogram<u64>, usize, u64) {
+    let node = node(prefix);
+    let svc = wire::Services::open(&node, camera).unwrap();
+    let sub = svc.tracks.subscriber_builder().create().unwrap();
+    let listener = svc.tracks_event.listener_builder().create().unwrap();
+    let ws = WaitSetBuilder::new().create::<ipc::Service>().unwrap();
+    let g = ws.attach_notification(&listener).unwrap();
+    let mut h = hist();
+    let (mut n, mut gaps, mut last_seq) = (0usize, 0u64, None::<u64>);
+    let mut idle = Instant::now();
+    while n < lists && idle.elapsed() < Duration::from_secs(10) {
+        ws.wait_and_process_once_with_timeout(
+            |id| {
+                if id.has_event_from(&g) {
+                    let _ = listener.try_wait(|_| {});
+                }
+                CallbackProgression::Continue
+            },
+            Duration::from_millis(100),
+        )
+        .unwrap();
+        while let Some(s) = sub.receive().unwrap() {
+            let now = wire::monotonic_ns();
+            let hd = *s.user_header();
+            h.record(now.saturating_sub(hd.capture_ns).max(1)).unwrap();
+            if let Some(l) = last_seq {
+                gaps += hd.sequence - l - 1;
+            }
+            last_seq = Some(hd.sequence);
+            n += 1;
+            idle = Instant::now();
+        }
+    }
+    (h, n, gaps)
+}

@@ -1,0 +1,192 @@
+//! The daemon's configuration file (TOML), read in two stages: raw serde structs that refuse
+//! unknown keys, then validated [`DaemonConfig`]s. `deploy/gentrackd.toml` documents every key
+//! with its default.
+
+use crate::DaemonConfig;
+use gentrack::Params;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    iox_prefix: Option<String>,
+    stats_interval_ms: Option<u64>,
+    histogram_log_dir: Option<PathBuf>,
+    #[serde(default)]
+    camera: Vec<RawCamera>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    name: String,
+    variant: Option<String>,
+    seed: Option<u64>,
+    threads: Option<usize>,
+    frames: Option<bool>,
+    frame_wait_ms: Option<u64>,
+    #[serde(default)]
+    params: BTreeMap<String, toml::Value>,
+}
+
+/// Reads and validates a configuration file: one [`DaemonConfig`] per `[[camera]]`.
+/// `prefix_override` (from the command line or environment) wins over the file's `iox_prefix`.
+pub fn load(path: &Path, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    parse(&text, prefix_override).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// [`load`] on text.
+pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, String> {
+    let raw: RawFile = toml::from_str(text).map_err(|e| e.to_string())?;
+    if raw.camera.is_empty() {
+        return Err("no [[camera]] section".into());
+    }
+    let prefix = prefix_override
+        .or(raw.iox_prefix)
+        .unwrap_or_else(|| gentrack_wire::prefix_from(None));
+    let stats = Duration::from_millis(raw.stats_interval_ms.unwrap_or(1000));
+    if stats < Duration::from_millis(10) {
+        return Err("stats_interval_ms must be at least 10".into());
+    }
+    let mut out: Vec<DaemonConfig> = Vec::new();
+    for c in raw.camera {
+        let at = |m: String| format!("camera '{}': {m}", c.name);
+        if c.name.is_empty()
+            || !c
+                .name
+                .chars()
+                .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+        {
+            return Err(format!(
+                "camera name '{}' must be non-empty letters, digits, '_' or '-'",
+                c.name
+            ));
+        }
+        if out.iter().any(|o| o.camera == c.name) {
+            return Err(at("appears twice".into()));
+        }
+        let mut d = DaemonConfig::new(&c.name);
+        d.iox_prefix = prefix.clone();
+        d.stats_interval = stats;
+        if let Some(v) = c.variant {
+            d.variant = v.parse().map_err(at)?;
+        }
+        d.seed = c.seed.unwrap_or(0);
+        d.threads = c.threads.unwrap_or(1);
+        if d.threads == 0 || d.threads > 64 {
+            return Err(at(format!("threads = {} is not in 1..=64", d.threads)));
+        }
+        let frames = c.frames.unwrap_or(false);
+        let wait = c.frame_wait_ms.unwrap_or(if frames { 50 } else { 0 });
+        if !frames && c.frame_wait_ms.is_some_and(|w| w > 0) {
+            return Err(at("frame_wait_ms is set but frames = false".into()));
+        }
+        if wait > 10_000 {
+            return Err(at(format!("frame_wait_ms = {wait} is above 10000")));
+        }
+        d.frame_wait = Duration::from_millis(wait);
+        let mut p = Params::for_variant(d.variant);
+        for (k, v) in &c.params {
+            let text = match v {
+                toml::Value::String(s) => s.clone(),
+                toml::Value::Integer(i) => i.to_string(),
+                toml::Value::Float(f) => f.to_string(),
+                other => return Err(at(format!("params.{k}: {other} is not a number or string"))),
+            };
+            p.set(k, &text)
+                .map_err(|e| at(format!("params.{k}: {}", e.message)))?;
+        }
+        p.validate().map_err(|e| at(format!("params: {e}")))?;
+        d.params = p;
+        d.histogram_log = raw
+            .histogram_log_dir
+            .as_ref()
+            .map(|dir| dir.join(format!("{}.hlog", c.name)));
+        out.push(d);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_file_parses() {
+        let c = parse(
+            r#"
+            iox_prefix = "t_"
+            stats_interval_ms = 500
+            [[camera]]
+            name = "cam0"
+            variant = "strengthen"
+            seed = 4
+            frames = true
+            frame_wait_ms = 30
+            params = { max_age = 45, eta = 0.6, resample = "discard" }
+            [[camera]]
+            name = "barn-1"
+            "#,
+            None,
+        )
+        .unwrap();
+        assert_eq!(c.len(), 2);
+        assert_eq!(
+            (
+                c[0].camera.as_str(),
+                c[0].variant,
+                c[0].seed,
+                c[0].frame_wait
+            ),
+            (
+                "cam0",
+                gentrack::Variant::Strengthen,
+                4,
+                Duration::from_millis(30)
+            )
+        );
+        assert_eq!(c[0].params.max_age, 45);
+        assert_eq!(c[1].variant, gentrack::Variant::Super);
+        assert_eq!(c[1].iox_prefix, "t_");
+    }
+
+    #[test]
+    fn bad_files_are_refused_with_reasons() {
+        let cases = [
+            ("[[camera]]\nname = \"a\"\ncolour = 1\n", "unknown field"),
+            (
+                "[[camera]]\nname = \"a\"\nvariant = \"fast\"\n",
+                "unknown variant",
+            ),
+            ("[[camera]]\nname = \"a\"\nparams = { eta = 3.0 }\n", "eta"),
+            (
+                "[[camera]]\nname = \"a\"\nparams = { wobble = 1 }\n",
+                "unknown parameter",
+            ),
+            (
+                "[[camera]]\nname = \"a\"\n[[camera]]\nname = \"a\"\n",
+                "twice",
+            ),
+            ("[[camera]]\nname = \"a b\"\n", "camera name"),
+            (
+                "[[camera]]\nname = \"a\"\nframe_wait_ms = 5\n",
+                "frames = false",
+            ),
+            (
+                "stats_interval_ms = 1\n[[camera]]\nname = \"a\"\n",
+                "stats_interval_ms",
+            ),
+            ("iox_prefix = \"x\"\n", "no [[camera]]"),
+            ("[[camera]\n", "expected"),
+        ];
+        for (text, want) in cases {
+            let e = parse(text, None).unwrap_err();
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
+    }
+}
