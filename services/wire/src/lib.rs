@@ -376,7 +376,7 @@ mod tests {
         );
         assert_eq!(
             (size_of::<StatsSnapshot>(), align_of::<StatsSnapshot>()),
-            (72, 8)
+            (88, 8)
         );
         // SAFETY: type_name only returns a static string.
         let names = unsafe {
