@@ -42,10 +42,7 @@ impl fmt::Display for ImageError {
         match self {
             ImageError::Empty => write!(f, "image has zero width or height"),
             ImageError::StrideTooSmall { stride, row_bytes } => {
-                write!(
-                    f,
-                    "stride {stride} is smaller than a row of {row_bytes} bytes"
-                )
+                write!(f, "stride {stride} is smaller than a row of {row_bytes} bytes")
             }
             ImageError::TooShort { needed, got } => {
                 write!(f, "image buffer has {got} bytes, needs {needed}")
@@ -84,18 +81,9 @@ impl<'a> ImageView<'a> {
         }
         let needed = stride * (height - 1) + row_bytes;
         if data.len() < needed {
-            return Err(ImageError::TooShort {
-                needed,
-                got: data.len(),
-            });
+            return Err(ImageError::TooShort { needed, got: data.len() });
         }
-        Ok(ImageView {
-            data,
-            width,
-            height,
-            stride,
-            format,
-        })
+        Ok(ImageView { data, width, height, stride, format })
     }
 
     /// Width in pixels.
@@ -117,14 +105,10 @@ impl<'a> ImageView<'a> {
         match self.format {
             PixelFormat::Gray8 => self.data[i] as f32,
             PixelFormat::Rgb8 => {
-                0.299 * self.data[i] as f32
-                    + 0.587 * self.data[i + 1] as f32
-                    + 0.114 * self.data[i + 2] as f32
+                0.299 * self.data[i] as f32 + 0.587 * self.data[i + 1] as f32 + 0.114 * self.data[i + 2] as f32
             }
             PixelFormat::Bgr8 => {
-                0.114 * self.data[i] as f32
-                    + 0.587 * self.data[i + 1] as f32
-                    + 0.299 * self.data[i + 2] as f32
+                0.114 * self.data[i] as f32 + 0.587 * self.data[i + 1] as f32 + 0.299 * self.data[i + 2] as f32
             }
         }
     }
@@ -185,11 +169,7 @@ pub fn hog_patch(patch: &Patch, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
     }
     for (j, r) in rows.iter_mut().enumerate().take(gy) {
         let y = fast_floor(y0 + (j as f64 + 0.5) * sy);
-        *r = [
-            patch.row(y - dy) * patch.w,
-            patch.row(y) * patch.w,
-            patch.row(y + dy) * patch.w,
-        ];
+        *r = [patch.row(y - dy) * patch.w, patch.row(y) * patch.w, patch.row(y + dy) * patch.w];
     }
     out.clear();
     out.resize(layout.len(), 0.0);
@@ -200,14 +180,7 @@ pub fn hog_patch(patch: &Patch, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
         for (i, c) in cols.iter().enumerate().take(gx) {
             let gxv = d[r[1] + c[2]] - d[r[1] + c[0]];
             let gyv = d[r[2] + c[1]] - d[r[0] + c[1]];
-            accumulate(
-                out,
-                (cy * layout.cells_x + i / layout.samples) * layout.bins,
-                layout.bins,
-                bin_width,
-                gxv,
-                gyv,
-            );
+            accumulate(out, (cy * layout.cells_x + i / layout.samples) * layout.bins, layout.bins, bin_width, gxv, gyv);
         }
     }
     normalise(out);
@@ -233,11 +206,8 @@ fn accumulate(out: &mut [f32], base: usize, bins: usize, bin_width: f32, gx: f32
     }
     // pos lies in [-0.5, bins - 0.5): bin centres sit at (k + 0.5) * bin_width.
     let pos = unsigned_angle(gy, gx) / bin_width - 0.5;
-    let (lo, frac) = if pos < 0.0 {
-        (bins - 1, pos + 1.0)
-    } else {
-        ((pos as usize).min(bins - 1), pos - (pos as usize) as f32)
-    };
+    let (lo, frac) =
+        if pos < 0.0 { (bins - 1, pos + 1.0) } else { ((pos as usize).min(bins - 1), pos - (pos as usize) as f32) };
     let hi = if lo + 1 == bins { 0 } else { lo + 1 };
     out[base + lo] += mag * (1.0 - frac);
     out[base + hi] += mag * frac;
@@ -288,14 +258,7 @@ impl Patch {
                 data.push(img.luma(fast_floor(x0 + (i as f64 + 0.5) * step) as isize, y));
             }
         }
-        Patch {
-            x0,
-            y0,
-            step,
-            w,
-            h,
-            data,
-        }
+        Patch { x0, y0, step, w, h, data }
     }
 
     /// Patch column of image x: the nearest grid cell, clamped to the patch.
@@ -337,14 +300,7 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
             let x = fast_floor(x0 + (i as f64 + 0.5) * sx);
             let gxv = luma(x + dx, y) - luma(x - dx, y);
             let gyv = luma(x, y + dy) - luma(x, y - dy);
-            accumulate(
-                out,
-                (cy * layout.cells_x + i / layout.samples) * layout.bins,
-                layout.bins,
-                bin_width,
-                gxv,
-                gyv,
-            );
+            accumulate(out, (cy * layout.cells_x + i / layout.samples) * layout.bins, layout.bins, bin_width, gxv, gyv);
         }
     }
     normalise(out);
@@ -359,11 +315,7 @@ fn unsigned_angle(gy: f32, gx: f32) -> f32 {
     // Fold to the upper half plane: orientation is unsigned.
     let (gx, gy) = if gy < 0.0 { (-gx, -gy) } else { (gx, gy) };
     let (ax, ay) = (gx.abs(), gy);
-    let (num, den, swap) = if ay > ax {
-        (ax, ay, true)
-    } else {
-        (ay, ax, false)
-    };
+    let (num, den, swap) = if ay > ax { (ax, ay, true) } else { (ay, ax, false) };
     let z = if den > 0.0 { num / den } else { 0.0 };
     let a = z * (FRAC_PI_4 + 0.273 * (1.0 - z));
     let a = if swap { FRAC_PI_2 - a } else { a };
@@ -398,12 +350,7 @@ mod tests {
     use super::*;
 
     fn layout() -> HogLayout {
-        HogLayout {
-            cells_x: 4,
-            cells_y: 8,
-            bins: 9,
-            samples: 3,
-        }
+        HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 }
     }
 
     fn stripes(w: usize, h: usize, vertical: bool) -> Vec<u8> {
@@ -420,16 +367,10 @@ mod tests {
     #[test]
     fn patch_hog_agrees_with_direct_hog() {
         let (w, h) = (200, 200);
-        let d: Vec<u8> = (0..w * h)
-            .map(|i| (((i % w) / 11 + (i / w) / 15) % 2 * 180 + 30) as u8)
-            .collect();
+        let d: Vec<u8> = (0..w * h).map(|i| (((i % w) / 11 + (i / w) / 15) % 2 * 180 + 30) as u8).collect();
         let img = ImageView::new(&d, w, h, w, PixelFormat::Gray8).unwrap();
         let b = Bbox::from_tlwh(50.0, 40.0, 48.0, 96.0);
-        let region = Bbox {
-            w: b.w * 2.0,
-            h: b.h * 2.0,
-            ..b
-        };
+        let region = Bbox { w: b.w * 2.0, h: b.h * 2.0, ..b };
         let patch = Patch::new(&img, &region, patch_step(&b, &layout()));
         let (mut x, mut y) = (Vec::new(), Vec::new());
         hog(&img, &b, &layout(), &mut x);
@@ -459,20 +400,11 @@ mod tests {
         let d = vec![0u8; 10];
         assert_eq!(
             ImageView::new(&d, 4, 3, 4, PixelFormat::Gray8).unwrap_err(),
-            ImageError::TooShort {
-                needed: 12,
-                got: 10
-            }
+            ImageError::TooShort { needed: 12, got: 10 }
         );
-        assert!(matches!(
-            ImageView::new(&d, 4, 2, 3, PixelFormat::Gray8),
-            Err(ImageError::StrideTooSmall { .. })
-        ));
+        assert!(matches!(ImageView::new(&d, 4, 2, 3, PixelFormat::Gray8), Err(ImageError::StrideTooSmall { .. })));
         assert!(ImageView::new(&d, 4, 2, 4, PixelFormat::Gray8).is_ok());
-        assert_eq!(
-            ImageView::new(&d, 0, 2, 4, PixelFormat::Gray8).unwrap_err(),
-            ImageError::Empty
-        );
+        assert_eq!(ImageView::new(&d, 0, 2, 4, PixelFormat::Gray8).unwrap_err(), ImageError::Empty);
     }
 
     #[test]

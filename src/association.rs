@@ -63,11 +63,8 @@ pub fn assign(unmatched: &[f64], n_dets: usize, pairs: &[Pair]) -> Vec<(usize, u
             parent[a.max(b)] = a.min(b);
         }
     }
-    let mut group_of_pair: Vec<(usize, usize)> = pairs
-        .iter()
-        .enumerate()
-        .map(|(k, p)| (find(&mut parent, p.track), k))
-        .collect();
+    let mut group_of_pair: Vec<(usize, usize)> =
+        pairs.iter().enumerate().map(|(k, p)| (find(&mut parent, p.track), k)).collect();
     group_of_pair.sort_unstable();
     let mut out = Vec::new();
     let mut start = 0;
@@ -77,10 +74,7 @@ pub fn assign(unmatched: &[f64], n_dets: usize, pairs: &[Pair]) -> Vec<(usize, u
         while end < group_of_pair.len() && group_of_pair[end].0 == root {
             end += 1;
         }
-        let group: Vec<&Pair> = group_of_pair[start..end]
-            .iter()
-            .map(|&(_, k)| &pairs[k])
-            .collect();
+        let group: Vec<&Pair> = group_of_pair[start..end].iter().map(|&(_, k)| &pairs[k]).collect();
         solve_group(&group, unmatched, &mut out);
         start = end;
     }
@@ -134,14 +128,7 @@ mod tests {
     }
 
     fn brute(un: &[f64], n_dets: usize, pairs: &[Pair]) -> f64 {
-        fn rec(
-            i: usize,
-            un: &[f64],
-            used: &mut Vec<bool>,
-            pairs: &[Pair],
-            acc: f64,
-            best: &mut f64,
-        ) {
+        fn rec(i: usize, un: &[f64], used: &mut Vec<bool>, pairs: &[Pair], acc: f64, best: &mut f64) {
             if i == un.len() {
                 *best = best.min(acc);
                 return;

@@ -25,14 +25,7 @@ pub struct Neighbour {
 /// Social fitness of eq. 29: high when a particle keeps away from its target's neighbours in
 /// position (within twice the adaptive range `eps_nei`) and in velocity (within `vs_max`).
 /// With no neighbours it is 1.
-pub fn social(
-    x: &State,
-    v: &State,
-    neighbours: &[Neighbour],
-    eps_nei: f64,
-    vs_max: f64,
-    xi_p: f64,
-) -> f64 {
+pub fn social(x: &State, v: &State, neighbours: &[Neighbour], eps_nei: f64, vs_max: f64, xi_p: f64) -> f64 {
     if neighbours.is_empty() {
         return 1.0;
     }
@@ -61,31 +54,11 @@ mod tests {
 
     #[test]
     fn social_prefers_distance() {
-        let nb = [Neighbour {
-            x: State::new(0.0, 0.0, 10.0, 20.0),
-            v: State::zeros(),
-        }];
-        let near = social(
-            &State::new(1.0, 0.0, 10.0, 20.0),
-            &State::zeros(),
-            &nb,
-            22.0,
-            5.0,
-            0.5,
-        );
-        let far = social(
-            &State::new(30.0, 0.0, 10.0, 20.0),
-            &State::zeros(),
-            &nb,
-            22.0,
-            5.0,
-            0.5,
-        );
+        let nb = [Neighbour { x: State::new(0.0, 0.0, 10.0, 20.0), v: State::zeros() }];
+        let near = social(&State::new(1.0, 0.0, 10.0, 20.0), &State::zeros(), &nb, 22.0, 5.0, 0.5);
+        let far = social(&State::new(30.0, 0.0, 10.0, 20.0), &State::zeros(), &nb, 22.0, 5.0, 0.5);
         assert!(far > near);
-        assert_eq!(
-            social(&State::zeros(), &State::zeros(), &[], 1.0, 1.0, 0.5),
-            1.0
-        );
+        assert_eq!(social(&State::zeros(), &State::zeros(), &[], 1.0, 1.0, 0.5), 1.0);
         assert!((0.0..=1.0).contains(&near));
     }
 }

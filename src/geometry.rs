@@ -21,12 +21,7 @@ pub struct Bbox {
 impl Bbox {
     /// From the MOTChallenge top-left form (x, y, w, h).
     pub fn from_tlwh(x: f64, y: f64, w: f64, h: f64) -> Self {
-        Bbox {
-            u: x + w / 2.0,
-            v: y + h / 2.0,
-            w,
-            h,
-        }
+        Bbox { u: x + w / 2.0, v: y + h / 2.0, w, h }
     }
 
     /// To the MOTChallenge top-left form (x, y, w, h).
@@ -41,12 +36,7 @@ impl Bbox {
 
     /// From a state vector.
     pub fn from_state(s: &State) -> Self {
-        Bbox {
-            u: s[0],
-            v: s[1],
-            w: s[2],
-            h: s[3],
-        }
+        Bbox { u: s[0], v: s[1], w: s[2], h: s[3] }
     }
 
     /// Diagonal length; the adaptive neighbour range of eq. 29 and the unit of distance bounds.
@@ -66,10 +56,8 @@ impl Bbox {
 
     /// Intersection over union in [0, 1]; 0 for degenerate boxes.
     pub fn iou(&self, o: &Bbox) -> f64 {
-        let ix = (self.u + self.w / 2.0).min(o.u + o.w / 2.0)
-            - (self.u - self.w / 2.0).max(o.u - o.w / 2.0);
-        let iy = (self.v + self.h / 2.0).min(o.v + o.h / 2.0)
-            - (self.v - self.h / 2.0).max(o.v - o.h / 2.0);
+        let ix = (self.u + self.w / 2.0).min(o.u + o.w / 2.0) - (self.u - self.w / 2.0).max(o.u - o.w / 2.0);
+        let iy = (self.v + self.h / 2.0).min(o.v + o.h / 2.0) - (self.v - self.h / 2.0).max(o.v - o.h / 2.0);
         if ix <= 0.0 || iy <= 0.0 {
             return 0.0;
         }

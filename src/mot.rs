@@ -48,15 +48,10 @@ fn split(line: &str) -> Vec<&str> {
 }
 
 fn num(field: &str, what: &str, line: usize) -> Result<f64, ParseError> {
-    let v: f64 = field.parse().map_err(|_| ParseError {
-        line,
-        message: format!("{what} '{field}' is not a number"),
-    })?;
+    let v: f64 =
+        field.parse().map_err(|_| ParseError { line, message: format!("{what} '{field}' is not a number") })?;
     if !v.is_finite() {
-        return Err(ParseError {
-            line,
-            message: format!("{what} '{field}' is not finite"),
-        });
+        return Err(ParseError { line, message: format!("{what} '{field}' is not finite") });
     }
     Ok(v)
 }
@@ -64,10 +59,7 @@ fn num(field: &str, what: &str, line: usize) -> Result<f64, ParseError> {
 fn frame_of(field: &str, line: usize) -> Result<u64, ParseError> {
     let v = num(field, "frame", line)?;
     if v < 1.0 || v.fract() != 0.0 || v > 1e12 {
-        return Err(ParseError {
-            line,
-            message: format!("frame '{field}' is not a whole number >= 1"),
-        });
+        return Err(ParseError { line, message: format!("frame '{field}' is not a whole number >= 1") });
     }
     Ok(v as u64)
 }
@@ -99,40 +91,14 @@ pub fn parse_rows(text: &str, min_cols: usize) -> Result<Vec<Row>, ParseError> {
         let frame = frame_of(f[0], line)?;
         let idf = num(f[1], "id", line)?;
         if idf.fract() != 0.0 {
-            return Err(ParseError {
-                line,
-                message: format!("id '{}' is not a whole number", f[1]),
-            });
+            return Err(ParseError { line, message: format!("id '{}' is not a whole number", f[1]) });
         }
-        let (x, y, w, h) = (
-            num(f[2], "x", line)?,
-            num(f[3], "y", line)?,
-            num(f[4], "width", line)?,
-            num(f[5], "height", line)?,
-        );
-        let conf = if f.len() > 6 {
-            num(f[6], "confidence", line)?
-        } else {
-            1.0
-        };
-        let class = if f.len() > 7 {
-            num(f[7], "class", line)? as i32
-        } else {
-            -1
-        };
-        let visibility = if f.len() > 8 {
-            num(f[8], "visibility", line)?
-        } else {
-            -1.0
-        };
-        rows.push(Row {
-            frame,
-            id: idf as i64,
-            tlwh: [x, y, w, h],
-            conf,
-            class,
-            visibility,
-        });
+        let (x, y, w, h) =
+            (num(f[2], "x", line)?, num(f[3], "y", line)?, num(f[4], "width", line)?, num(f[5], "height", line)?);
+        let conf = if f.len() > 6 { num(f[6], "confidence", line)? } else { 1.0 };
+        let class = if f.len() > 7 { num(f[7], "class", line)? as i32 } else { -1 };
+        let visibility = if f.len() > 8 { num(f[8], "visibility", line)? } else { -1.0 };
+        rows.push(Row { frame, id: idf as i64, tlwh: [x, y, w, h], conf, class, visibility });
     }
     Ok(rows)
 }
@@ -146,9 +112,7 @@ pub fn parse_detections(text: &str) -> Result<Vec<Vec<Detection>>, ParseError> {
     let Some((hline, header)) = first else {
         return Ok(Vec::new());
     };
-    let is_csv = header
-        .trim_start()
-        .starts_with(|c: char| c.is_ascii_alphabetic());
+    let is_csv = header.trim_start().starts_with(|c: char| c.is_ascii_alphabetic());
     let mut frames: Vec<Vec<Detection>> = Vec::new();
     let mut push = |frame: u64, d: Detection| {
         let i = (frame - 1) as usize;
@@ -158,18 +122,12 @@ pub fn parse_detections(text: &str) -> Result<Vec<Vec<Detection>>, ParseError> {
         frames[i].push(d);
     };
     if is_csv {
-        let cols: Vec<String> = header
-            .split(',')
-            .map(|c| c.trim().to_ascii_lowercase())
-            .collect();
+        let cols: Vec<String> = header.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
         let want = ["frame", "x_ul", "y_ul", "w", "h", "pdet"];
         if cols.len() < 6 || cols[..6] != want {
             return Err(ParseError {
                 line: hline + 1,
-                message: format!(
-                    "unknown header '{}', expected Frame,X_UL,Y_UL,W,H,PDET",
-                    header.trim()
-                ),
+                message: format!("unknown header '{}', expected Frame,X_UL,Y_UL,W,H,PDET", header.trim()),
             });
         }
         let class_col = cols.iter().position(|c| c == "class");
@@ -181,43 +139,22 @@ pub fn parse_detections(text: &str) -> Result<Vec<Vec<Detection>>, ParseError> {
             }
             let f: Vec<&str> = l.split(',').map(str::trim).collect();
             if f.len() < 6 {
-                return Err(ParseError {
-                    line,
-                    message: format!("expected 6 columns, found {}", f.len()),
-                });
+                return Err(ParseError { line, message: format!("expected 6 columns, found {}", f.len()) });
             }
             let frame = frame_of(f[0], line)?;
-            let (x, y, w, h) = (
-                num(f[1], "X_UL", line)?,
-                num(f[2], "Y_UL", line)?,
-                num(f[3], "W", line)?,
-                num(f[4], "H", line)?,
-            );
+            let (x, y, w, h) =
+                (num(f[1], "X_UL", line)?, num(f[2], "Y_UL", line)?, num(f[3], "W", line)?, num(f[4], "H", line)?);
             let score = num(f[5], "PDET", line)?;
             let class_id = match class_col.and_then(|c| f.get(c)) {
                 Some(c) => num(c, "class", line)? as i32,
                 None => 1,
             };
-            push(
-                frame,
-                Detection {
-                    bbox: Bbox::from_tlwh(x, y, w, h),
-                    score,
-                    class_id,
-                },
-            );
+            push(frame, Detection { bbox: Bbox::from_tlwh(x, y, w, h), score, class_id });
         }
     } else {
         for r in parse_rows(text, 7)? {
             let class_id = if r.class >= 0 { r.class } else { 1 };
-            push(
-                r.frame,
-                Detection {
-                    bbox: r.bbox(),
-                    score: r.conf,
-                    class_id,
-                },
-            );
+            push(r.frame, Detection { bbox: r.bbox(), score: r.conf, class_id });
         }
     }
     Ok(frames)
@@ -234,10 +171,7 @@ pub fn format_results(frame: u64, tracks: &[TrackOutput], out: &mut String) {
 pub fn format_row(frame: u64, id: u64, tlwh: [f64; 4], score: f64, out: &mut String) {
     use std::fmt::Write;
     let [x, y, w, h] = tlwh;
-    let _ = writeln!(
-        out,
-        "{frame},{id},{x:.2},{y:.2},{w:.2},{h:.2},{score:.4},-1,-1,-1"
-    );
+    let _ = writeln!(out, "{frame},{id},{x:.2},{y:.2},{w:.2},{h:.2},{score:.4},-1,-1,-1");
 }
 
 #[cfg(test)]
@@ -259,8 +193,7 @@ mod tests {
 
     #[test]
     fn errors_name_the_line() {
-        let e = parse_detections("Frame,X_UL,Y_UL,W,H,PDET\n1,10,20,30,40,0.9\n2,a,2,3,4,0.5\n")
-            .unwrap_err();
+        let e = parse_detections("Frame,X_UL,Y_UL,W,H,PDET\n1,10,20,30,40,0.9\n2,a,2,3,4,0.5\n").unwrap_err();
         assert_eq!(e.line, 3);
         assert!(e.message.contains("X_UL"));
         let e = parse_rows("1,1,0,0,1,1,1\n0,1,0,0,1,1,1\n", 6).unwrap_err();

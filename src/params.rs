@@ -38,9 +38,7 @@ impl std::str::FromStr for Variant {
             "simple" => Ok(Variant::Simple),
             "strengthen" => Ok(Variant::Strengthen),
             "super" => Ok(Variant::Super),
-            o => Err(format!(
-                "unknown variant '{o}' (expected simple, strengthen or super)"
-            )),
+            o => Err(format!("unknown variant '{o}' (expected simple, strengthen or super)")),
         }
     }
 }
@@ -323,77 +321,41 @@ impl Params {
         }
         let sum = self.lambda_p + self.lambda_d + self.lambda_h;
         if (sum - 1.0).abs() > 1e-6 {
-            return err(
-                "lambda_p",
-                format!("lambda_p + lambda_d + lambda_h = {sum}, must be 1"),
-            );
+            return err("lambda_p", format!("lambda_p + lambda_d + lambda_h = {sum}, must be 1"));
         }
         let sum = self.sigma_h + self.sigma_p + self.sigma_i;
         if (sum - 1.0).abs() > 1e-6 {
-            return err(
-                "sigma_h",
-                format!("sigma_h + sigma_p + sigma_i = {sum}, must be 1"),
-            );
+            return err("sigma_h", format!("sigma_h + sigma_p + sigma_i = {sum}, must be 1"));
         }
         if self.lambda_p <= 0.0 {
             return err("lambda_p", "must be > 0".into());
         }
         if self.particles == 0 || self.particles > 1024 {
-            return err(
-                "particles",
-                format!("{} is not in 1..=1024", self.particles),
-            );
+            return err("particles", format!("{} is not in 1..=1024", self.particles));
         }
         if self.pso_iterations > 100 {
-            return err(
-                "pso_iterations",
-                format!("{} is not in 0..=100", self.pso_iterations),
-            );
+            return err("pso_iterations", format!("{} is not in 0..=100", self.pso_iterations));
         }
         if self.velocity_window == 0 || self.velocity_window > 100 {
-            return err(
-                "velocity_window",
-                format!("{} is not in 1..=100", self.velocity_window),
-            );
+            return err("velocity_window", format!("{} is not in 1..=100", self.velocity_window));
         }
         if self.max_age == 0 {
             return err("max_age", "must be >= 1".into());
         }
         if self.young_max_age == 0 || self.young_max_age > self.max_age {
-            return err(
-                "young_max_age",
-                format!("{} is not in 1..=max_age", self.young_max_age),
-            );
+            return err("young_max_age", format!("{} is not in 1..=max_age", self.young_max_age));
         }
-        if self.hog_cells.0 == 0
-            || self.hog_cells.1 == 0
-            || self.hog_cells.0 * self.hog_cells.1 > 256
-        {
-            return err(
-                "hog_cells",
-                format!(
-                    "{:?} must be positive with at most 256 cells",
-                    self.hog_cells
-                ),
-            );
+        if self.hog_cells.0 == 0 || self.hog_cells.1 == 0 || self.hog_cells.0 * self.hog_cells.1 > 256 {
+            return err("hog_cells", format!("{:?} must be positive with at most 256 cells", self.hog_cells));
         }
         if self.hog_bins < 2 || self.hog_bins > 36 {
             return err("hog_bins", format!("{} is not in 2..=36", self.hog_bins));
         }
         if self.hog_cells.0 * self.hog_samples > 256 || self.hog_cells.1 * self.hog_samples > 256 {
-            return err(
-                "hog_samples",
-                format!(
-                    "{} samples per cell make a grid side above 256",
-                    self.hog_samples
-                ),
-            );
+            return err("hog_samples", format!("{} samples per cell make a grid side above 256", self.hog_samples));
         }
         if self.hog_samples == 0 || self.hog_samples > 16 {
-            return err(
-                "hog_samples",
-                format!("{} is not in 1..=16", self.hog_samples),
-            );
+            return err("hog_samples", format!("{} is not in 1..=16", self.hog_samples));
         }
         Ok(())
     }
@@ -453,21 +415,10 @@ impl Params {
             .iter()
             .find(|n| **n == name)
             .copied()
-            .ok_or_else(|| ParamError {
-                field: "name",
-                message: format!("unknown parameter '{name}'"),
-            })?;
-        let bad = |what: &str| ParamError {
-            field,
-            message: format!("'{value}' is not {what}"),
-        };
+            .ok_or_else(|| ParamError { field: "name", message: format!("unknown parameter '{name}'") })?;
+        let bad = |what: &str| ParamError { field, message: format!("'{value}' is not {what}") };
         let num = || value.trim().parse::<f64>().map_err(|_| bad("a number"));
-        let whole = || {
-            value
-                .trim()
-                .parse::<u32>()
-                .map_err(|_| bad("a whole number"))
-        };
+        let whole = || value.trim().parse::<u32>().map_err(|_| bad("a whole number"));
         match name {
             "particles" => self.particles = whole()? as usize,
             "pso_iterations" => self.pso_iterations = whole()? as usize,
@@ -556,20 +507,11 @@ mod tests {
 
     #[test]
     fn out_of_range_is_named() {
-        let p = Params {
-            eta: 1.5,
-            ..Params::default()
-        };
+        let p = Params { eta: 1.5, ..Params::default() };
         assert_eq!(p.validate().unwrap_err().field, "eta");
-        let p = Params {
-            lambda_d: 0.5,
-            ..Params::default()
-        };
+        let p = Params { lambda_d: 0.5, ..Params::default() };
         assert_eq!(p.validate().unwrap_err().field, "lambda_p");
-        let p = Params {
-            phi_g: f64::NAN,
-            ..Params::default()
-        };
+        let p = Params { phi_g: f64::NAN, ..Params::default() };
         assert_eq!(p.validate().unwrap_err().field, "phi_g");
     }
 
@@ -580,16 +522,10 @@ mod tests {
         p.set("eta", "0.7").unwrap();
         p.set("resample", "discard").unwrap();
         assert_eq!((p.max_age, p.eta, p.resample), (45, 0.7, Resample::Discard));
-        assert_eq!(
-            p.set("nope", "1").unwrap_err().message,
-            "unknown parameter 'nope'"
-        );
+        assert_eq!(p.set("nope", "1").unwrap_err().message, "unknown parameter 'nope'");
         assert_eq!(p.set("max_age", "x").unwrap_err().field, "max_age");
         for n in Params::NAMES {
-            assert!(
-                p.set(n, "1").is_ok() || p.set(n, "global").is_ok() || p.set(n, "optimum").is_ok(),
-                "{n}"
-            );
+            assert!(p.set(n, "1").is_ok() || p.set(n, "global").is_ok() || p.set(n, "optimum").is_ok(), "{n}");
         }
     }
 

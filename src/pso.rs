@@ -47,22 +47,13 @@ struct Eval {
 }
 
 /// Runs Alg. 1 on `init` and resamples. Deterministic given `rng`.
-pub fn optimise(
-    init: &[State],
-    ctx: &SwarmContext<'_>,
-    p: &Params,
-    rng: &mut Stream,
-) -> SwarmResult {
+pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
     let (sh, sp, si) = p.fitness_weights();
     let appearance = match (ctx.image, ctx.template) {
         (Some(img), Some(t)) => Some((img, t)),
         _ => None,
     };
-    let lambda_s = if appearance.is_some() {
-        p.lambda_s
-    } else {
-        0.0
-    };
+    let lambda_s = if appearance.is_some() { p.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = init.len();
     let mut x: Vec<State> = init.to_vec();
@@ -88,22 +79,11 @@ pub fn optimise(
             lo_y = lo_y.min(b.v - grow_h);
             hi_y = hi_y.max(b.v + grow_h);
         }
-        let region = Bbox {
-            u: (lo_x + hi_x) / 2.0,
-            v: (lo_y + hi_y) / 2.0,
-            w: hi_x - lo_x,
-            h: hi_y - lo_y,
-        };
+        let region = Bbox { u: (lo_x + hi_x) / 2.0, v: (lo_y + hi_y) / 2.0, w: hi_x - lo_x, h: hi_y - lo_y };
         Patch::new(img, &region, patch_step(&ref_box, &ctx.layout))
     });
 
-    let evaluate = |s: usize,
-                    x: &State,
-                    prev: &State,
-                    feat: &mut Vec<f32>,
-                    prev_feat: &[f32],
-                    first: bool|
-     -> Eval {
+    let evaluate = |s: usize, x: &State, prev: &State, feat: &mut Vec<f32>, prev_feat: &[f32], first: bool| -> Eval {
         let b = Bbox::from_state(x);
         let pb = Bbox::from_state(prev);
         let (fs_h, fs_p) = match (appearance, patch.as_ref()) {
@@ -123,10 +103,7 @@ pub fn optimise(
             0.0
         };
         let _ = s;
-        Eval {
-            f: sh * fh + sp * fp + si * fi,
-            fh,
-        }
+        Eval { f: sh * fh + sp * fp + si * fi, fh }
     };
 
     for it in 0..=p.pso_iterations {
@@ -150,9 +127,8 @@ pub fn optimise(
             for j in 0..4 {
                 let rp = rng.uniform();
                 let rg = rng.uniform();
-                vel[s][j] = p.eta * vel[s][j]
-                    + rp * p.phi_p * (pbest[s][j] - x[s][j])
-                    + rg * p.phi_g * (pbest[g][j] - x[s][j]);
+                vel[s][j] =
+                    p.eta * vel[s][j] + rp * p.phi_p * (pbest[s][j] - x[s][j]) + rg * p.phi_g * (pbest[g][j] - x[s][j]);
                 x[s][j] += vel[s][j].clamp(-step_max[j], step_max[j]);
             }
             x[s][2] = x[s][2].max(1.0);
@@ -169,12 +145,7 @@ pub fn optimise(
             particles.push(gbest);
         }
     }
-    SwarmResult {
-        particles,
-        gbest,
-        gbest_fh: pbest_fh[g],
-        with_appearance: appearance.is_some(),
-    }
+    SwarmResult { particles, gbest, gbest_fh: pbest_fh[g], with_appearance: appearance.is_some() }
 }
 
 #[cfg(test)]
@@ -185,9 +156,7 @@ mod tests {
     fn swarm_moves_towards_reference() {
         let p = Params::default();
         let reference = State::new(100.0, 100.0, 20.0, 40.0);
-        let init: Vec<State> = (0..6)
-            .map(|k| State::new(104.0 + k as f64, 96.0, 20.0, 40.0))
-            .collect();
+        let init: Vec<State> = (0..6).map(|k| State::new(104.0 + k as f64, 96.0, 20.0, 40.0)).collect();
         let ctx = SwarmContext {
             reference,
             previous: reference,
@@ -196,12 +165,7 @@ mod tests {
             neighbours: &[],
             eps_nei: 44.0,
             vs_max: 10.0,
-            layout: HogLayout {
-                cells_x: 4,
-                cells_y: 8,
-                bins: 9,
-                samples: 3,
-            },
+            layout: HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 },
         };
         let mut r = Stream::keyed(0, 0, 0, 0);
         let res = optimise(&init, &ctx, &p, &mut r);

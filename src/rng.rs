@@ -64,18 +64,9 @@ mod tests {
 
     #[test]
     fn streams_are_keyed_and_repeatable() {
-        let a: Vec<u64> = (0..4)
-            .map(|_| 0)
-            .scan(Stream::keyed(1, 2, 3, 0), |s, _| Some(s.next_u64()))
-            .collect();
-        let b: Vec<u64> = (0..4)
-            .map(|_| 0)
-            .scan(Stream::keyed(1, 2, 3, 0), |s, _| Some(s.next_u64()))
-            .collect();
-        let c: Vec<u64> = (0..4)
-            .map(|_| 0)
-            .scan(Stream::keyed(1, 2, 4, 0), |s, _| Some(s.next_u64()))
-            .collect();
+        let a: Vec<u64> = (0..4).map(|_| 0).scan(Stream::keyed(1, 2, 3, 0), |s, _| Some(s.next_u64())).collect();
+        let b: Vec<u64> = (0..4).map(|_| 0).scan(Stream::keyed(1, 2, 3, 0), |s, _| Some(s.next_u64())).collect();
+        let c: Vec<u64> = (0..4).map(|_| 0).scan(Stream::keyed(1, 2, 4, 0), |s, _| Some(s.next_u64())).collect();
         assert_eq!(a, b);
         assert_ne!(a, c);
     }

@@ -95,28 +95,13 @@ impl Agent {
         match scene {
             Scene::Crowd => {
                 let s = 0.45 + 0.75 * (self.v / height);
-                Bbox {
-                    u: self.u,
-                    v: self.v,
-                    w: self.base_w * s,
-                    h: self.base_h * s,
-                }
+                Bbox { u: self.u, v: self.v, w: self.base_w * s, h: self.base_h * s }
             }
             Scene::Barn => {
                 if self.mode == 2 {
-                    Bbox {
-                        u: self.u,
-                        v: self.v,
-                        w: self.base_w * 0.95,
-                        h: self.base_h * 0.7,
-                    }
+                    Bbox { u: self.u, v: self.v, w: self.base_w * 0.95, h: self.base_h * 0.7 }
                 } else {
-                    Bbox {
-                        u: self.u,
-                        v: self.v,
-                        w: self.base_w,
-                        h: self.base_h,
-                    }
+                    Bbox { u: self.u, v: self.v, w: self.base_w, h: self.base_h }
                 }
             }
         }
@@ -144,31 +129,16 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
         match scene {
             Scene::Crowd => {
                 let (u, v, heading) = if initial {
-                    (
-                        rng.uniform() * wf,
-                        200.0 + rng.uniform() * (hf - 250.0),
-                        rng.uniform() * std::f64::consts::TAU,
-                    )
+                    (rng.uniform() * wf, 200.0 + rng.uniform() * (hf - 250.0), rng.uniform() * std::f64::consts::TAU)
                 } else if rng.uniform() < 0.5 {
                     let left = rng.uniform() < 0.5;
                     let h = if left { 0.0 } else { std::f64::consts::PI } + rng.symmetric() * 0.5;
-                    (
-                        if left { -20.0 } else { wf + 20.0 },
-                        250.0 + rng.uniform() * (hf - 300.0),
-                        h,
-                    )
+                    (if left { -20.0 } else { wf + 20.0 }, 250.0 + rng.uniform() * (hf - 300.0), h)
                 } else {
                     let top = rng.uniform() < 0.5;
-                    let h = if top {
-                        std::f64::consts::FRAC_PI_2
-                    } else {
-                        -std::f64::consts::FRAC_PI_2
-                    } + rng.symmetric() * 0.6;
-                    (
-                        100.0 + rng.uniform() * (wf - 200.0),
-                        if top { 150.0 } else { hf + 30.0 },
-                        h,
-                    )
+                    let h = if top { std::f64::consts::FRAC_PI_2 } else { -std::f64::consts::FRAC_PI_2 }
+                        + rng.symmetric() * 0.6;
+                    (100.0 + rng.uniform() * (wf - 200.0), if top { 150.0 } else { hf + 30.0 }, h)
                 };
                 Agent {
                     id,
@@ -264,29 +234,15 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
             let mut covered = 0.0;
             for (j, o) in boxes.iter().enumerate() {
                 if j != i && o.v + o.h / 2.0 > b.v + b.h / 2.0 {
-                    let ix = ((b.u + b.w / 2.0).min(o.u + o.w / 2.0)
-                        - (b.u - b.w / 2.0).max(o.u - o.w / 2.0))
-                    .max(0.0);
-                    let iy = ((b.v + b.h / 2.0).min(o.v + o.h / 2.0)
-                        - (b.v - b.h / 2.0).max(o.v - o.h / 2.0))
-                    .max(0.0);
+                    let ix = ((b.u + b.w / 2.0).min(o.u + o.w / 2.0) - (b.u - b.w / 2.0).max(o.u - o.w / 2.0)).max(0.0);
+                    let iy = ((b.v + b.h / 2.0).min(o.v + o.h / 2.0) - (b.v - b.h / 2.0).max(o.v - o.h / 2.0)).max(0.0);
                     covered += ix * iy / (b.w * b.h);
                 }
             }
             let inside = (cx1 - cx0) * (cy1 - cy0) / (w * h);
             let visibility = clamp01(inside - covered);
-            let class_id = if scene == Scene::Barn && a.mode == 2 {
-                2
-            } else {
-                1
-            };
-            frame.gt.push(GtObject {
-                id: a.id,
-                bbox: b,
-                class_id,
-                visibility,
-                texture: a.texture,
-            });
+            let class_id = if scene == Scene::Barn && a.mode == 2 { 2 } else { 1 };
+            frame.gt.push(GtObject { id: a.id, bbox: b, class_id, visibility, texture: a.texture });
         }
         // Detector.
         let gt_by_id: Vec<(u64, f64)> = frame.gt.iter().map(|g| (g.id, g.visibility)).collect();
@@ -298,16 +254,8 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
         }
         for g in &frame.gt {
             let a = agents.iter().find(|a| a.id == g.id).expect("agent of gt");
-            let vis = gt_by_id
-                .iter()
-                .find(|x| x.0 == g.id)
-                .map(|x| x.1)
-                .unwrap_or(0.0);
-            let miss = if a.bad {
-                0.9
-            } else {
-                0.08 + 0.85 * (1.0 - vis).powi(2)
-            };
+            let vis = gt_by_id.iter().find(|x| x.0 == g.id).map(|x| x.1).unwrap_or(0.0);
+            let miss = if a.bad { 0.9 } else { 0.08 + 0.85 * (1.0 - vis).powi(2) };
             if rng.uniform() < miss {
                 continue;
             }
@@ -319,40 +267,20 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
                 h: (b.h * (1.0 + rng.normal() * 0.05)).max(4.0),
             };
             let score = clamp01(0.35 + 0.5 * vis + rng.normal() * 0.08).max(0.05);
-            frame.detections.push(Detection {
-                bbox: jb,
-                score,
-                class_id: g.class_id,
-            });
+            frame.detections.push(Detection { bbox: jb, score, class_id: g.class_id });
         }
-        let n_fp =
-            if rng.uniform() < 0.4 { 1 } else { 0 } + if rng.uniform() < 0.1 { 1 } else { 0 };
+        let n_fp = if rng.uniform() < 0.4 { 1 } else { 0 } + if rng.uniform() < 0.1 { 1 } else { 0 };
         for _ in 0..n_fp {
             let (w, h) = match scene {
                 Scene::Crowd => (40.0 + rng.uniform() * 50.0, 100.0 + rng.uniform() * 120.0),
                 Scene::Barn => (120.0 + rng.uniform() * 60.0, 70.0 + rng.uniform() * 40.0),
             };
-            let b = Bbox {
-                u: w / 2.0 + rng.uniform() * (wf - w),
-                v: h / 2.0 + rng.uniform() * (hf - h),
-                w,
-                h,
-            };
-            frame.detections.push(Detection {
-                bbox: b,
-                score: 0.3 + rng.uniform() * 0.35,
-                class_id: 1,
-            });
+            let b = Bbox { u: w / 2.0 + rng.uniform() * (wf - w), v: h / 2.0 + rng.uniform() * (hf - h), w, h };
+            frame.detections.push(Detection { bbox: b, score: 0.3 + rng.uniform() * 0.35, class_id: 1 });
         }
         out.push(frame);
     }
-    Sequence {
-        width,
-        height,
-        fps,
-        frames: out,
-        seed,
-    }
+    Sequence { width, height, fps, frames: out, seed }
 }
 
 fn hash2(seed: u64, x: u64, y: u64) -> u64 {
@@ -381,11 +309,7 @@ pub fn render(seq: &Sequence, index: usize, buf: &mut Vec<u8>) {
     objs.sort_by(|a, b| (a.bbox.v + a.bbox.h / 2.0).total_cmp(&(b.bbox.v + b.bbox.h / 2.0)));
     for o in objs {
         let t = o.texture;
-        let c1 = [
-            (t & 0xff) as u8,
-            ((t >> 8) & 0xff) as u8,
-            ((t >> 16) & 0xff) as u8,
-        ];
+        let c1 = [(t & 0xff) as u8, ((t >> 8) & 0xff) as u8, ((t >> 16) & 0xff) as u8];
         let c2 = [255 - c1[0], 255 - c1[1] / 2, 255 - c1[2]];
         let angle = ((t >> 24) & 0xff) as f64 / 255.0 * std::f64::consts::PI;
         let period = 6.0 + ((t >> 32) & 0xf) as f64;
@@ -421,11 +345,7 @@ mod tests {
         let det: usize = a.frames.iter().map(|f| f.detections.len()).sum();
         assert!(gt > 500 && det > gt / 3 && det < gt, "gt {gt} det {det}");
         let barn = generate(Scene::Barn, 300, 1);
-        assert!(barn
-            .frames
-            .iter()
-            .flat_map(|f| &f.gt)
-            .any(|g| g.class_id == 2));
+        assert!(barn.frames.iter().flat_map(|f| &f.gt).any(|g| g.class_id == 2));
     }
 
     #[test]

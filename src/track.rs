@@ -117,11 +117,7 @@ impl Track {
         let mut measured = (d - d0) / ((self.steps - t0).max(1) as f64);
         measured[2] *= p.size_velocity;
         measured[3] *= p.size_velocity;
-        let v = if self.hits <= 1 {
-            measured
-        } else {
-            (measured + self.v) / 2.0
-        };
+        let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
         self.v = clamp(&v, &(axis_scale(det) * p.v_max));
         self.history.push_back((self.steps, d));
         self.x = d;

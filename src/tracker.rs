@@ -94,18 +94,9 @@ impl Fanout for Threads {
         let f = &f;
         crossbeam::thread::scope(|s| {
             let handles: Vec<_> = (0..t)
-                .map(|k| {
-                    s.spawn(move |_| {
-                        (k * chunk..((k + 1) * chunk).min(n))
-                            .map(f)
-                            .collect::<Vec<R>>()
-                    })
-                })
+                .map(|k| s.spawn(move |_| (k * chunk..((k + 1) * chunk).min(n)).map(f).collect::<Vec<R>>()))
                 .collect();
-            handles
-                .into_iter()
-                .flat_map(|h| h.join().expect("tracker worker panicked"))
-                .collect()
+            handles.into_iter().flat_map(|h| h.join().expect("tracker worker panicked")).collect()
         })
         .expect("tracker scope")
     }
@@ -139,14 +130,7 @@ impl Tracker {
     /// A tracker with validated parameters and a seed.
     pub fn new(params: Params, seed: u64) -> Result<Self, ParamError> {
         params.validate()?;
-        Ok(Tracker {
-            params,
-            seed,
-            tracks: Vec::new(),
-            next_uid: 1,
-            next_id: 1,
-            frames_seen: 0,
-        })
+        Ok(Tracker { params, seed, tracks: Vec::new(), next_uid: 1, next_id: 1, frames_seen: 0 })
     }
 
     /// The parameters in use.
@@ -177,23 +161,13 @@ impl Tracker {
         let p = self.params.clone();
         self.frames_seen += 1;
         let (dets, rejected) = filter_detections(input.detections, p.min_conf);
-        let layout = HogLayout {
-            cells_x: p.hog_cells.0,
-            cells_y: p.hog_cells.1,
-            bins: p.hog_bins,
-            samples: p.hog_samples,
-        };
+        let layout =
+            HogLayout { cells_x: p.hog_cells.0, cells_y: p.hog_cells.1, bins: p.hog_bins, samples: p.hog_samples };
         let image = input.image;
-        let image_size = input
-            .image_size
-            .or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
+        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
 
         // 1. Particle sampling and PSO, one independent job per target.
-        let predicted: Vec<State> = self
-            .tracks
-            .iter()
-            .map(|t| predict(&t.x, &t.v, &p))
-            .collect();
+        let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, &p)).collect();
         let neighbours = if p.variant == Variant::Super {
             neighbour_lists(&self.tracks, &predicted, 1.0)
         } else {
@@ -208,29 +182,17 @@ impl Tracker {
             let init: Vec<State> = (0..p.particles)
                 .map(|s| {
                     let from = match p.particle_init {
-                        ParticleInit::FromParticles if !t.particles.is_empty() => {
-                            t.particles[s % t.particles.len()]
-                        }
+                        ParticleInit::FromParticles if !t.particles.is_empty() => t.particles[s % t.particles.len()],
                         _ => t.x,
                     };
                     sample(&from, &t.v, &p, &mut rng).0
                 })
                 .collect();
             if p.variant == Variant::Simple {
-                return Plan {
-                    particles: init,
-                    gbest: predicted[i],
-                    gbest_fh: 0.0,
-                    evidence: false,
-                };
+                return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false };
             }
-            let nbs: Vec<Neighbour> = neighbours[i]
-                .iter()
-                .map(|&j| Neighbour {
-                    x: predicted[j],
-                    v: tracks[j].v,
-                })
-                .collect();
+            let nbs: Vec<Neighbour> =
+                neighbours[i].iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect();
             let scale = axis_scale(&t.bbox());
             let vs_max = (scale * (p.v_max + p.uv_max)).norm();
             let ctx = SwarmContext {
@@ -245,12 +207,7 @@ impl Tracker {
             };
             let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
             let r = optimise(&init, &ctx, &p, &mut prng);
-            Plan {
-                particles: r.particles,
-                gbest: r.gbest,
-                gbest_fh: r.gbest_fh,
-                evidence: r.with_appearance,
-            }
+            Plan { particles: r.particles, gbest: r.gbest, gbest_fh: r.gbest_fh, evidence: r.with_appearance }
         });
 
         // 2. Target-oriented cost matrix with a gate, then Hungarian assignment.
@@ -262,10 +219,7 @@ impl Tracker {
         let mut det_used = vec![false; dets.len()];
         let mut matched = vec![None; self.tracks.len()];
         for &(ti, di) in &matches {
-            let motion = pairs
-                .iter()
-                .find(|q| q.track == ti && q.det == di)
-                .map_or(0.0, |q| q.motion);
+            let motion = pairs.iter().find(|q| q.track == ti && q.det == di).map_or(0.0, |q| q.motion);
             matched[ti] = Some((di, motion));
             det_used[di] = true;
         }
@@ -298,22 +252,14 @@ impl Tracker {
                 .tracks
                 .iter()
                 .zip(&previous)
-                .map(|(t, prev)| {
-                    if t.state == TrackState::Strong {
-                        t.x
-                    } else {
-                        *prev
-                    }
-                })
+                .map(|(t, prev)| if t.state == TrackState::Strong { t.x } else { *prev })
                 .collect();
             for i in 0..self.tracks.len() {
                 if self.tracks[i].state != TrackState::Weak {
                     continue;
                 }
-                let nb =
-                    neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, 1.0).or_else(|| {
-                        neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, p.nei_expand)
-                    });
+                let nb = neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, 1.0)
+                    .or_else(|| neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, p.nei_expand));
                 if let Some(nb) = nb {
                     self.tracks[i].adjust_by_neighbours(&nb, p.sigma_s);
                 }
@@ -332,9 +278,7 @@ impl Tracker {
             }
         }
         // Expiry (eq. 26) with the dynamic penalty for young tracks.
-        self.tracks.retain(|t| {
-            t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age)
-        });
+        self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
         // New tracks from unmatched confident detections.
         for (di, d) in dets.iter().enumerate() {
             if det_used[di] || d.score < p.new_track_conf {
@@ -356,9 +300,7 @@ impl Tracker {
             let report = match t.state {
                 TrackState::Strong => t.hits >= p.min_hits || t.id.is_some(),
                 TrackState::New => p.min_hits <= 1 || warmup,
-                TrackState::Weak => {
-                    t.id.is_some() && (t.misses <= p.report_weak_frames || t.recovered)
-                }
+                TrackState::Weak => t.id.is_some() && (t.misses <= p.report_weak_frames || t.recovered),
             };
             if !report {
                 continue;
@@ -379,10 +321,7 @@ impl Tracker {
             });
         }
         out.sort_by_key(|o| o.id);
-        StepOutput {
-            tracks: out,
-            rejected,
-        }
+        StepOutput { tracks: out, rejected }
     }
 }
 
@@ -405,10 +344,7 @@ fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec
     let n = tracks.len();
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| predicted[a][0].total_cmp(&predicted[b][0]).then(a.cmp(&b)));
-    let max_r = predicted
-        .iter()
-        .map(|s| Bbox::from_state(s).diagonal() * scale)
-        .fold(0.0, f64::max);
+    let max_r = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).fold(0.0, f64::max);
     let mut out = vec![Vec::new(); n];
     for (k, &i) in order.iter().enumerate() {
         let r = Bbox::from_state(&predicted[i]).diagonal() * scale;
@@ -434,22 +370,12 @@ fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec
     out
 }
 
-fn neighbours_of(
-    i: usize,
-    x: &State,
-    states: &[State],
-    tracks: &[Track],
-    scale: f64,
-) -> Option<Vec<State>> {
+fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale: f64) -> Option<Vec<State>> {
     let r = Bbox::from_state(x).diagonal() * scale;
     let nb: Vec<State> = states
         .iter()
         .enumerate()
-        .filter(|(j, s)| {
-            *j != i
-                && tracks[*j].hits > 1
-                && ((s[0] - x[0]).powi(2) + (s[1] - x[1]).powi(2)).sqrt() < r
-        })
+        .filter(|(j, s)| *j != i && tracks[*j].hits > 1 && ((s[0] - x[0]).powi(2) + (s[1] - x[1]).powi(2)).sqrt() < r)
         .map(|(_, s)| *s)
         .collect();
     if nb.is_empty() {
@@ -461,13 +387,7 @@ fn neighbours_of(
 
 /// Admissible pairs with their eq. 21 cost. Detections are swept by centre u so each track only
 /// looks at detections that could overlap or lie within the distance bound.
-fn candidate_pairs(
-    tracks: &[Track],
-    plans: &[Plan],
-    predicted: &[State],
-    dets: &[Detection],
-    p: &Params,
-) -> Vec<Pair> {
+fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Vec<Pair> {
     let mut order: Vec<usize> = (0..dets.len()).collect();
     order.sort_by(|&a, &b| dets[a].bbox.u.total_cmp(&dets[b].bbox.u).then(a.cmp(&b)));
     let us: Vec<f64> = order.iter().map(|&k| dets[k].bbox.u).collect();
@@ -506,12 +426,7 @@ fn candidate_pairs(
                 continue;
             }
             let cost = p.lambda_p * cm + p.lambda_d * (1.0 - d.score) + p.lambda_h * t.pen;
-            pairs.push(Pair {
-                track: i,
-                det: dk,
-                cost,
-                motion: cm,
-            });
+            pairs.push(Pair { track: i, det: dk, cost, motion: cm });
         }
     }
     pairs
@@ -522,11 +437,7 @@ mod tests {
     use super::*;
 
     fn det(x: f64, y: f64) -> Detection {
-        Detection {
-            bbox: Bbox::from_tlwh(x, y, 20.0, 40.0),
-            score: 0.9,
-            class_id: 1,
-        }
+        Detection { bbox: Bbox::from_tlwh(x, y, 20.0, 40.0), score: 0.9, class_id: 1 }
     }
 
     #[test]
@@ -538,17 +449,9 @@ mod tests {
                 let dets = if (15..20).contains(&f) {
                     vec![]
                 } else {
-                    vec![
-                        det(10.0 + 2.0 * f as f64, 50.0),
-                        det(300.0, 50.0 + f as f64),
-                    ]
+                    vec![det(10.0 + 2.0 * f as f64, 50.0), det(300.0, 50.0 + f as f64)]
                 };
-                let out = tr.step(&FrameInput {
-                    frame: f,
-                    detections: &dets,
-                    image: None,
-                    image_size: None,
-                });
+                let out = tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: None });
                 if f > 5 {
                     ids.push(out.tracks.iter().map(|t| t.id).collect::<Vec<_>>());
                 }
@@ -562,29 +465,12 @@ mod tests {
     fn invalid_detections_are_counted() {
         let mut tr = Tracker::new(Params::default(), 1).unwrap();
         let bad = [
-            Detection {
-                bbox: Bbox::from_tlwh(f64::NAN, 0.0, 1.0, 1.0),
-                score: 0.9,
-                class_id: 1,
-            },
-            Detection {
-                bbox: Bbox::from_tlwh(0.0, 0.0, -1.0, 1.0),
-                score: 0.9,
-                class_id: 1,
-            },
-            Detection {
-                bbox: Bbox::from_tlwh(0.0, 0.0, 1.0, 1.0),
-                score: 1.5,
-                class_id: 1,
-            },
+            Detection { bbox: Bbox::from_tlwh(f64::NAN, 0.0, 1.0, 1.0), score: 0.9, class_id: 1 },
+            Detection { bbox: Bbox::from_tlwh(0.0, 0.0, -1.0, 1.0), score: 0.9, class_id: 1 },
+            Detection { bbox: Bbox::from_tlwh(0.0, 0.0, 1.0, 1.0), score: 1.5, class_id: 1 },
             det(0.0, 0.0),
         ];
-        let out = tr.step(&FrameInput {
-            frame: 1,
-            detections: &bad,
-            image: None,
-            image_size: None,
-        });
+        let out = tr.step(&FrameInput { frame: 1, detections: &bad, image: None, image_size: None });
         assert_eq!(out.rejected, 3);
         assert_eq!(tr.tracks().len(), 1);
     }

@@ -32,16 +32,7 @@ fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool
     for (k, f) in seq.frames.iter().enumerate() {
         let image = if frames {
             render(seq, k, &mut buf);
-            Some(
-                ImageView::new(
-                    &buf,
-                    seq.width,
-                    seq.height,
-                    seq.width * 3,
-                    PixelFormat::Rgb8,
-                )
-                .unwrap(),
-            )
+            Some(ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap())
         } else {
             None
         };
@@ -59,14 +50,7 @@ fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool
 
 fn score(seq: &Sequence, res: &str) -> Metrics {
     let rows = parse_rows(res, 6).unwrap();
-    evaluate_sequence(
-        &gt_rows(seq),
-        &rows,
-        seq.frames.len() as u64,
-        Benchmark::Mot15,
-    )
-    .unwrap()
-    .metrics()
+    evaluate_sequence(&gt_rows(seq), &rows, seq.frames.len() as u64, Benchmark::Mot15).unwrap().metrics()
 }
 
 #[test]
@@ -79,11 +63,7 @@ fn same_seed_same_tracks_for_any_thread_count() {
         assert_eq!(one, run(&seq, v, 9, 4, false), "{v:?} 4 threads");
     }
     let other = run(&seq, Variant::Super, 10, 1, false);
-    assert_ne!(
-        run(&seq, Variant::Super, 9, 1, false),
-        other,
-        "the seed must matter"
-    );
+    assert_ne!(run(&seq, Variant::Super, 9, 1, false), other, "the seed must matter");
 }
 
 #[test]
@@ -129,40 +109,18 @@ fn evaluator_matches_trackeval_on_fixtures() {
         let bench: Benchmark = read("benchmark").trim().parse().unwrap();
         let gt = parse_rows(&read("gt.txt"), 7).unwrap();
         let res = parse_rows(&read("res.txt"), 6).unwrap();
-        let len: u64 = read("seqinfo.ini")
-            .lines()
-            .find_map(|l| l.strip_prefix("seqLength="))
-            .unwrap()
-            .trim()
-            .parse()
-            .unwrap();
+        let len: u64 =
+            read("seqinfo.ini").lines().find_map(|l| l.strip_prefix("seqLength=")).unwrap().trim().parse().unwrap();
         let m = evaluate_sequence(&gt, &res, len, bench).unwrap().metrics();
         let tsv = read("trackeval.tsv");
         let mut lines = tsv.lines();
         let header: Vec<&str> = lines.next().unwrap().split('\t').collect();
-        let row: Vec<&str> = lines
-            .find(|l| l.split('\t').nth(1) == Some(name.as_str()))
-            .unwrap()
-            .split('\t')
-            .collect();
-        let get = |k: &str| -> f64 {
-            row[header.iter().position(|h| *h == k).unwrap()]
-                .parse()
-                .unwrap()
-        };
-        for (k, v) in [
-            ("HOTA", m.hota),
-            ("DetA", m.deta),
-            ("AssA", m.assa),
-            ("MOTA", m.mota),
-            ("IDF1", m.idf1),
-            ("ATA", m.ata),
-        ] {
-            assert!(
-                (v - 100.0 * get(k)).abs() <= 0.05,
-                "{name} {k}: {v} vs {}",
-                100.0 * get(k)
-            );
+        let row: Vec<&str> = lines.find(|l| l.split('\t').nth(1) == Some(name.as_str())).unwrap().split('\t').collect();
+        let get = |k: &str| -> f64 { row[header.iter().position(|h| *h == k).unwrap()].parse().unwrap() };
+        for (k, v) in
+            [("HOTA", m.hota), ("DetA", m.deta), ("AssA", m.assa), ("MOTA", m.mota), ("IDF1", m.idf1), ("ATA", m.ata)]
+        {
+            assert!((v - 100.0 * get(k)).abs() <= 0.05, "{name} {k}: {v} vs {}", 100.0 * get(k));
         }
         assert_eq!(m.idsw as f64, get("IDSW"), "{name} IDSW");
         assert_eq!(m.fp as f64, get("CLR_FP"), "{name} FP");

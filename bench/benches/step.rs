@@ -22,22 +22,13 @@ fn replay(frames: &[Vec<Detection>], variant: Variant, size: Option<(f64, f64)>)
     let mut t = Tracker::new(Params::for_variant(variant), 0).unwrap();
     let mut n = 0;
     for (k, d) in frames.iter().enumerate() {
-        n += t
-            .step(&FrameInput {
-                frame: k as u64 + 1,
-                detections: d,
-                image: None,
-                image_size: size,
-            })
-            .tracks
-            .len();
+        n += t.step(&FrameInput { frame: k as u64 + 1, detections: d, image: None, image_size: size }).tracks.len();
     }
     n
 }
 
 fn mot17(c: &mut Criterion) {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/mot17/MOT17-04/det-frcnn.csv");
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mot17/MOT17-04/det-frcnn.csv");
     let Ok(text) = std::fs::read_to_string(&p) else {
         eprintln!("skipping mot17_04: {} is absent", p.display());
         return;
@@ -47,13 +38,8 @@ fn mot17(c: &mut Criterion) {
     g.throughput(Throughput::Elements(frames.len() as u64));
     g.sample_size(20).measurement_time(Duration::from_secs(8));
     for v in VARIANTS {
-        assert!(
-            replay(&frames, v, Some((1920.0, 1080.0))) > 20_000,
-            "tracker lost the sequence"
-        );
-        g.bench_function(v.name(), |b| {
-            b.iter(|| black_box(replay(&frames, v, Some((1920.0, 1080.0)))))
-        });
+        assert!(replay(&frames, v, Some((1920.0, 1080.0))) > 20_000, "tracker lost the sequence");
+        g.bench_function(v.name(), |b| b.iter(|| black_box(replay(&frames, v, Some((1920.0, 1080.0))))));
     }
     g.finish();
 }
@@ -84,23 +70,10 @@ fn frames_1080p(c: &mut Criterion) {
         let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
         let mut n = 0;
         for (k, f) in seq.frames.iter().enumerate() {
-            let image = Some(
-                ImageView::new(
-                    &imgs[k],
-                    seq.width,
-                    seq.height,
-                    seq.width * 3,
-                    PixelFormat::Rgb8,
-                )
-                .unwrap(),
-            );
+            let image =
+                Some(ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap());
             n += t
-                .step(&FrameInput {
-                    frame: k as u64 + 1,
-                    detections: &f.detections,
-                    image,
-                    image_size: None,
-                })
+                .step(&FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None })
                 .tracks
                 .len();
         }
@@ -123,12 +96,7 @@ fn grid(n: usize, frames: usize) -> Vec<Vec<Detection>> {
                 .map(|i| {
                     let (cx, cy) = ((i % cols) as f64, (i / cols) as f64);
                     Detection {
-                        bbox: Bbox::from_tlwh(
-                            20.0 + cx * 60.0 + f as f64,
-                            20.0 + cy * 110.0,
-                            30.0,
-                            80.0,
-                        ),
+                        bbox: Bbox::from_tlwh(20.0 + cx * 60.0 + f as f64, 20.0 + cy * 110.0, 30.0, 80.0),
                         score: 0.9,
                         class_id: 1,
                     }

@@ -44,10 +44,8 @@ pub(crate) fn eval(d: &Prepared) -> ClearStats {
                 score[i * t + j] = if sim < 0.5 - EPS { 0.0 } else { -v };
             }
         }
-        let m: Vec<(usize, usize)> = linear_sum_assignment(&score, g, t)
-            .into_iter()
-            .filter(|&(i, j)| -score[i * t + j] > EPS)
-            .collect();
+        let m: Vec<(usize, usize)> =
+            linear_sum_assignment(&score, g, t).into_iter().filter(|&(i, j)| -score[i * t + j] > EPS).collect();
         for &(i, j) in &m {
             let (gid, tid) = (s.gt_ids[i], s.tr_ids[j]);
             if let Some(p) = prev_tracker[gid] {
@@ -81,7 +79,6 @@ impl ClearStats {
     }
 
     pub fn mota(&self) -> f64 {
-        (self.tp as f64 - self.fp as f64 - self.idsw as f64)
-            / ((self.tp + self.fn_) as f64).max(1.0)
+        (self.tp as f64 - self.fp as f64 - self.idsw as f64) / ((self.tp + self.fn_) as f64).max(1.0)
     }
 }

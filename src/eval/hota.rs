@@ -51,9 +51,7 @@ pub(crate) fn eval(d: &Prepared) -> HotaStats {
             tr_count[j] += 1.0;
         }
     }
-    let gas: Vec<f64> = (0..ng * nt)
-        .map(|k| pmc[k] / (gt_count[k / nt] + tr_count[k % nt] - pmc[k]))
-        .collect();
+    let gas: Vec<f64> = (0..ng * nt).map(|k| pmc[k] / (gt_count[k / nt] + tr_count[k % nt] - pmc[k])).collect();
     let al = alphas();
     let mut matches = vec![vec![0.0f64; ng * nt]; N];
     for s in &d.steps {

@@ -9,11 +9,7 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
         return Vec::new();
     }
     let transpose = cols < rows;
-    let (nr, nc) = if transpose {
-        (cols, rows)
-    } else {
-        (rows, cols)
-    };
+    let (nr, nc) = if transpose { (cols, rows) } else { (rows, cols) };
     let c: Vec<f64> = if transpose {
         let mut t = vec![0.0; nr * nc];
         for i in 0..rows {
@@ -98,11 +94,8 @@ pub fn linear_sum_assignment(cost: &[f64], rows: usize, cols: usize) -> Vec<(usi
             }
         }
     }
-    let mut out: Vec<(usize, usize)> = if transpose {
-        (0..nr).map(|i| (col4row[i], i)).collect()
-    } else {
-        (0..nr).map(|i| (i, col4row[i])).collect()
-    };
+    let mut out: Vec<(usize, usize)> =
+        if transpose { (0..nr).map(|i| (col4row[i], i)).collect() } else { (0..nr).map(|i| (i, col4row[i])).collect() };
     out.sort_unstable();
     out
 }
@@ -136,33 +129,13 @@ mod tests {
             for j in 0..cols {
                 if !used[j] && got < need {
                     used[j] = true;
-                    rec(
-                        i + 1,
-                        rows,
-                        cols,
-                        cost,
-                        used,
-                        acc + cost[i * cols + j],
-                        best,
-                        need,
-                        got + 1,
-                    );
+                    rec(i + 1, rows, cols, cost, used, acc + cost[i * cols + j], best, need, got + 1);
                     used[j] = false;
                 }
             }
         }
         let mut best = f64::INFINITY;
-        rec(
-            0,
-            rows,
-            cols,
-            cost,
-            &mut vec![false; cols],
-            0.0,
-            &mut best,
-            rows.min(cols),
-            0,
-        );
+        rec(0, rows, cols, cost, &mut vec![false; cols], 0.0, &mut best, rows.min(cols), 0);
         best
     }
 
@@ -172,9 +145,7 @@ mod tests {
         for _ in 0..300 {
             let rows = 1 + r.below(5) as usize;
             let cols = 1 + r.below(5) as usize;
-            let cost: Vec<f64> = (0..rows * cols)
-                .map(|_| (r.uniform() * 10.0).round())
-                .collect();
+            let cost: Vec<f64> = (0..rows * cols).map(|_| (r.uniform() * 10.0).round()).collect();
             let a = linear_sum_assignment(&cost, rows, cols);
             assert_eq!(a.len(), rows.min(cols));
             let total: f64 = a.iter().map(|&(i, j)| cost[i * cols + j]).sum();

@@ -52,20 +52,13 @@ impl fmt::Display for EvalError {
                 write!(f, "frame {frame} is outside the sequence (1..={length})")
             }
             EvalError::DuplicateId { gt, frame, id } => {
-                write!(
-                    f,
-                    "{} id {id} appears twice in frame {frame}",
-                    if *gt { "ground-truth" } else { "result" }
-                )
+                write!(f, "{} id {id} appears twice in frame {frame}", if *gt { "ground-truth" } else { "result" })
             }
             EvalError::InvalidClass { frame, class } => {
                 write!(f, "ground truth has invalid class {class} in frame {frame}")
             }
             EvalError::NonPedestrian { frame, class } => {
-                write!(
-                    f,
-                    "result class {class} in frame {frame}: only the pedestrian class is evaluated"
-                )
+                write!(f, "result class {class} in frame {frame}: only the pedestrian class is evaluated")
             }
         }
     }
@@ -129,18 +122,10 @@ fn by_frame(rows: &[Row], length: u64) -> Vec<Vec<&Row>> {
 const DISTRACTORS: [i32; 4] = [2, 7, 8, 12];
 
 /// Preprocesses one sequence as TrackEval's MotChallenge2DBox does.
-pub(crate) fn prepare(
-    gt: &[Row],
-    res: &[Row],
-    length: u64,
-    bench: Benchmark,
-) -> Result<Prepared, EvalError> {
+pub(crate) fn prepare(gt: &[Row], res: &[Row], length: u64, bench: Benchmark) -> Result<Prepared, EvalError> {
     for r in gt.iter().chain(res) {
         if r.frame > length {
-            return Err(EvalError::FrameOutOfRange {
-                frame: r.frame,
-                length,
-            });
+            return Err(EvalError::FrameOutOfRange { frame: r.frame, length });
         }
     }
     let gtf = by_frame(gt, length);
@@ -153,10 +138,7 @@ pub(crate) fn prepare(
         let frame = k as u64 + 1;
         for r in t {
             if r.class > 1 {
-                return Err(EvalError::NonPedestrian {
-                    frame,
-                    class: r.class,
-                });
+                return Err(EvalError::NonPedestrian { frame, class: r.class });
             }
         }
         let (ng, nt) = (g.len(), t.len());
@@ -169,24 +151,17 @@ pub(crate) fn prepare(
         let mut remove = vec![false; nt];
         if bench == Benchmark::Mot17 && ng > 0 && nt > 0 {
             if let Some(r) = g.iter().find(|r| !(1..=12).contains(&r.class)) {
-                return Err(EvalError::InvalidClass {
-                    frame,
-                    class: r.class,
-                });
+                return Err(EvalError::InvalidClass { frame, class: r.class });
             }
-            let scores: Vec<f64> = sim
-                .iter()
-                .map(|&s| if s < 0.5 - EPS { 0.0 } else { -s })
-                .collect();
+            let scores: Vec<f64> = sim.iter().map(|&s| if s < 0.5 - EPS { 0.0 } else { -s }).collect();
             for (i, j) in lsap::linear_sum_assignment(&scores, ng, nt) {
                 if -scores[i * nt + j] > EPS && DISTRACTORS.contains(&g[i].class) {
                     remove[j] = true;
                 }
             }
         }
-        let keep_gt: Vec<usize> = (0..ng)
-            .filter(|&i| g[i].conf as i64 != 0 && (bench == Benchmark::Mot15 || g[i].class == 1))
-            .collect();
+        let keep_gt: Vec<usize> =
+            (0..ng).filter(|&i| g[i].conf as i64 != 0 && (bench == Benchmark::Mot15 || g[i].class == 1)).collect();
         let keep_tr: Vec<usize> = (0..nt).filter(|&j| !remove[j]).collect();
         let mut s2 = Vec::with_capacity(keep_gt.len() * keep_tr.len());
         for &i in &keep_gt {
@@ -200,11 +175,7 @@ pub(crate) fn prepare(
             let mut s = ids.to_vec();
             s.sort_unstable();
             if let Some(w) = s.windows(2).find(|w| w[0] == w[1]) {
-                return Err(EvalError::DuplicateId {
-                    gt,
-                    frame,
-                    id: w[0],
-                });
+                return Err(EvalError::DuplicateId { gt, frame, id: w[0] });
             }
         }
         raw_gt_ids.extend(&gi);
@@ -215,23 +186,13 @@ pub(crate) fn prepare(
     raw_gt_ids.dedup();
     raw_tr_ids.sort_unstable();
     raw_tr_ids.dedup();
-    let mut p = Prepared {
-        num_gt_ids: raw_gt_ids.len(),
-        num_tr_ids: raw_tr_ids.len(),
-        ..Default::default()
-    };
+    let mut p = Prepared { num_gt_ids: raw_gt_ids.len(), num_tr_ids: raw_tr_ids.len(), ..Default::default() };
     for (gi, ti, sim) in frames {
         p.num_gt_dets += gi.len();
         p.num_tr_dets += ti.len();
         steps.push(Timestep {
-            gt_ids: gi
-                .iter()
-                .map(|id| raw_gt_ids.binary_search(id).expect("known id"))
-                .collect(),
-            tr_ids: ti
-                .iter()
-                .map(|id| raw_tr_ids.binary_search(id).expect("known id"))
-                .collect(),
+            gt_ids: gi.iter().map(|id| raw_gt_ids.binary_search(id).expect("known id")).collect(),
+            tr_ids: ti.iter().map(|id| raw_tr_ids.binary_search(id).expect("known id")).collect(),
             sim,
         });
     }
@@ -263,19 +224,9 @@ pub struct Metrics {
 }
 
 /// Evaluates one sequence of `length` frames.
-pub fn evaluate_sequence(
-    gt: &[Row],
-    res: &[Row],
-    length: u64,
-    bench: Benchmark,
-) -> Result<SeqStats, EvalError> {
+pub fn evaluate_sequence(gt: &[Row], res: &[Row], length: u64, bench: Benchmark) -> Result<SeqStats, EvalError> {
     let p = prepare(gt, res, length, bench)?;
-    Ok(SeqStats {
-        hota: hota::eval(&p),
-        clear: clear::eval(&p),
-        identity: identity::eval(&p),
-        vace: vace::eval(&p),
-    })
+    Ok(SeqStats { hota: hota::eval(&p), clear: clear::eval(&p), identity: identity::eval(&p), vace: vace::eval(&p) })
 }
 
 impl SeqStats {
@@ -313,8 +264,6 @@ mod tests {
     #[test]
     fn iou_matches_reference_edge_cases() {
         assert_eq!(box_iou(&[0.0, 0.0, 0.0, 5.0], &[0.0, 0.0, 5.0, 5.0]), 0.0);
-        assert!(
-            (box_iou(&[0.0, 0.0, 10.0, 10.0], &[5.0, 0.0, 10.0, 10.0]) - 1.0 / 3.0).abs() < 1e-12
-        );
+        assert!((box_iou(&[0.0, 0.0, 10.0, 10.0], &[5.0, 0.0, 10.0, 10.0]) - 1.0 / 3.0).abs() < 1e-12);
     }
 }

@@ -32,19 +32,10 @@ pub(crate) fn eval(d: &Prepared) -> VaceStats {
             tc[tj] += 1.0;
         }
     }
-    let tiou: Vec<f64> = (0..ng * nt)
-        .map(|k| pmc[k] / (gc[k / nt] + tc[k % nt] - both[k]))
-        .collect();
+    let tiou: Vec<f64> = (0..ng * nt).map(|k| pmc[k] / (gc[k / nt] + tc[k % nt] - both[k])).collect();
     let neg: Vec<f64> = tiou.iter().map(|v| -v).collect();
-    let stda = linear_sum_assignment(&neg, ng, nt)
-        .iter()
-        .map(|&(i, j)| tiou[i * nt + j])
-        .sum();
-    VaceStats {
-        stda,
-        gt_ids: ng,
-        tr_ids: nt,
-    }
+    let stda = linear_sum_assignment(&neg, ng, nt).iter().map(|&(i, j)| tiou[i * nt + j]).sum();
+    VaceStats { stda, gt_ids: ng, tr_ids: nt }
 }
 
 impl VaceStats {

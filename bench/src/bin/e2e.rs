@@ -33,19 +33,12 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let get = |k: &str| {
-        args.iter()
-            .position(|a| a == k)
-            .and_then(|i| args.get(i + 1))
-            .cloned()
-    };
+    let get = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
     let cameras: usize = get("--cameras").map(|v| v.parse().unwrap()).unwrap_or(1);
     let with_frames = args.iter().any(|a| a == "--frames");
     let fps: f64 = get("--fps").map(|v| v.parse().unwrap()).unwrap_or(30.0);
     let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
-    let variant: Variant = get("--variant")
-        .map(|v| v.parse().unwrap())
-        .unwrap_or(Variant::Super);
+    let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
     let prefix = format!("gte2e{}_", std::process::id());
 
     let seq = Arc::new(generate(Scene::Crowd, lists, 1));
@@ -65,8 +58,7 @@ fn main() {
     let mut step = hist();
     let mut t = Tracker::new(Params::for_variant(variant), 0).unwrap();
     for (k, f) in seq.frames.iter().enumerate() {
-        let image = with_frames
-            .then(|| ImageView::new(&frames[k % 30], W, H, W * 3, PixelFormat::Rgb8).unwrap());
+        let image = with_frames.then(|| ImageView::new(&frames[k % 30], W, H, W * 3, PixelFormat::Rgb8).unwrap());
         let t0 = Instant::now();
         t.step(&FrameInput {
             frame: k as u64 + 1,
@@ -83,11 +75,7 @@ fn main() {
             d.iox_prefix = prefix.clone();
             d.variant = variant;
             d.params = Params::for_variant(variant);
-            d.frame_wait = if with_frames {
-                Duration::from_millis(50)
-            } else {
-                Duration::ZERO
-            };
+            d.frame_wait = if with_frames { Duration::from_millis(50) } else { Duration::ZERO };
             d
         })
         .collect();
@@ -140,29 +128,15 @@ fn main() {
 }
 
 fn node(prefix: &str) -> Node<ipc::Service> {
-    NodeBuilder::new()
-        .config(&wire::config(prefix).unwrap())
-        .create::<ipc::Service>()
-        .unwrap()
+    NodeBuilder::new().config(&wire::config(prefix).unwrap()).create::<ipc::Service>().unwrap()
 }
 
 fn replay(prefix: &str, camera: &str, seq: &gentrack::sim::Sequence, frames: &[Vec<u8>], fps: f64) {
     let node = node(prefix);
     let svc = wire::Services::open(&node, camera).unwrap();
-    let dp = svc
-        .detections
-        .publisher_builder()
-        .initial_max_slice_len(wire::MAX_DETECTIONS)
-        .create()
-        .unwrap();
+    let dp = svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
     let dn = svc.detections_event.notifier_builder().create().unwrap();
-    let fp = svc
-        .frames
-        .publisher_builder()
-        .initial_max_slice_len(W * H * 3)
-        .max_loaned_samples(2)
-        .create()
-        .unwrap();
+    let fp = svc.frames.publisher_builder().initial_max_slice_len(W * H * 3).max_loaned_samples(2).create().unwrap();
     let fnote = svc.frames_event.notifier_builder().create().unwrap();
     let t0 = Instant::now();
     while svc.detections.dynamic_config().number_of_subscribers() == 0
@@ -195,12 +169,8 @@ fn replay(prefix: &str, camera: &str, seq: &gentrack::sim::Sequence, frames: &[V
             fnote.notify().unwrap();
         }
         let mut s = dp.loan_slice_uninit(f.detections.len()).unwrap();
-        *s.user_header_mut() = wire::DetectionListHeader {
-            frame_id,
-            capture_ns,
-            image_width: W as u32,
-            image_height: H as u32,
-        };
+        *s.user_header_mut() =
+            wire::DetectionListHeader { frame_id, capture_ns, image_width: W as u32, image_height: H as u32 };
         let s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
         s.send().unwrap();
         dn.notify().unwrap();

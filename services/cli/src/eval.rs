@@ -26,11 +26,8 @@ pub fn run(a: Args) -> Result<()> {
     let gt = files::read_rows(&a.gt, 7)?;
     let res = files::read_rows(&a.res, 6)?;
     let info = files::seqinfo_near(&a.gt)?;
-    let length = info
-        .length
-        .unwrap_or_else(|| gt.iter().map(|r| r.frame).max().unwrap_or(0));
-    let stats = evaluate_sequence(&gt, &res, length, a.benchmark)
-        .map_err(|e| anyhow!("{}: {e}", a.res.display()))?;
+    let length = info.length.unwrap_or_else(|| gt.iter().map(|r| r.frame).max().unwrap_or(0));
+    let stats = evaluate_sequence(&gt, &res, length, a.benchmark).map_err(|e| anyhow!("{}: {e}", a.res.display()))?;
     let m = stats.metrics();
     if a.json {
         let j = serde_json::json!({

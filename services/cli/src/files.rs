@@ -32,13 +32,8 @@ pub struct SeqInfo {
 /// Reads `seqinfo.ini` beside `file` or one folder up, if there is one.
 pub fn seqinfo_near(file: &Path) -> Result<SeqInfo> {
     let dir = file.parent().unwrap_or(Path::new("."));
-    let cands: Vec<PathBuf> = [
-        dir.join("seqinfo.ini"),
-        dir.parent()
-            .map(|p| p.join("seqinfo.ini"))
-            .unwrap_or_default(),
-    ]
-    .into();
+    let cands: Vec<PathBuf> =
+        [dir.join("seqinfo.ini"), dir.parent().map(|p| p.join("seqinfo.ini")).unwrap_or_default()].into();
     let Some(p) = cands.into_iter().find(|p| p.is_file()) else {
         return Ok(SeqInfo::default());
     };

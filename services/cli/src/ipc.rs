@@ -15,10 +15,7 @@ use std::time::{Duration, Instant};
 fn node(prefix: Option<&str>) -> Result<(Node<ipc::Service>, String)> {
     let prefix = wire::prefix_from(prefix);
     let config = wire::config(&prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .create::<ipc::Service>()
-        .context("creating the iceoryx2 node")?;
+    let node = NodeBuilder::new().config(&config).create::<ipc::Service>().context("creating the iceoryx2 node")?;
     Ok((node, prefix))
 }
 
@@ -61,11 +58,7 @@ pub struct ReplayArgs {
 }
 
 /// Detection lists, the image size, and the synthetic scene they came from (if any).
-type Source = (
-    Vec<Vec<Detection>>,
-    Option<(u32, u32)>,
-    Option<gentrack::sim::Sequence>,
-);
+type Source = (Vec<Vec<Detection>>, Option<(u32, u32)>, Option<gentrack::sim::Sequence>);
 
 pub fn replay(a: ReplayArgs) -> Result<()> {
     let (dets, size, sim): Source = match (&a.det, a.sim) {
@@ -102,10 +95,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         .create()?;
     let det_note = svc.detections_event.notifier_builder().create()?;
     let with_frames = a.frames.is_some() || sim.is_some();
-    let frame_bytes = sim
-        .as_ref()
-        .map(|s| s.width * s.height * 3)
-        .unwrap_or(1920 * 1080 * 3);
+    let frame_bytes = sim.as_ref().map(|s| s.width * s.height * 3).unwrap_or(1920 * 1080 * 3);
     let frame_pub = svc
         .frames
         .publisher_builder()
@@ -120,19 +110,11 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         || svc.tracks.dynamic_config().number_of_subscribers() < a.wait_taps
     {
         if t0.elapsed().as_secs_f64() > a.wait_secs {
-            bail!(
-                "no daemon subscribed to {} within {} s",
-                wire::service_name(&a.camera, "detections"),
-                a.wait_secs
-            );
+            bail!("no daemon subscribed to {} within {} s", wire::service_name(&a.camera, "detections"), a.wait_secs);
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let period = if a.max {
-        Duration::ZERO
-    } else {
-        Duration::from_secs_f64(1.0 / a.fps.max(0.001))
-    };
+    let period = if a.max { Duration::ZERO } else { Duration::from_secs_f64(1.0 / a.fps.max(0.001)) };
     let start = Instant::now();
     let mut buf = Vec::new();
     for (k, frame_dets) in dets.iter().enumerate() {
@@ -145,41 +127,34 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         // into a loaned sample would have it; without frames, just before publishing.
         let mut capture_ns = wire::monotonic_ns();
         if with_frames {
-            let img: Option<(Vec<u8>, u32, u32, u32, wire::WirePixelFormat)> =
-                if let Some(seq) = &sim {
-                    render(seq, k, &mut buf);
-                    Some((
-                        std::mem::take(&mut buf),
-                        seq.width as u32,
-                        seq.height as u32,
-                        seq.width as u32 * 3,
-                        wire::WirePixelFormat::Rgb8,
-                    ))
-                } else if let Some(dir) = &a.frames {
-                    crate::track::load_frame(dir, frame_id)?.map(|f| {
-                        let (fmt, bpp) = match f.format {
-                            gentrack::PixelFormat::Gray8 => (wire::WirePixelFormat::Gray8, 1),
-                            gentrack::PixelFormat::Rgb8 => (wire::WirePixelFormat::Rgb8, 3),
-                            gentrack::PixelFormat::Bgr8 => (wire::WirePixelFormat::Bgr8, 3),
-                        };
-                        let (w, h) = (f.width as u32, f.height as u32);
-                        (f.data, w, h, w * bpp, fmt)
-                    })
-                } else {
-                    None
-                };
+            let img: Option<(Vec<u8>, u32, u32, u32, wire::WirePixelFormat)> = if let Some(seq) = &sim {
+                render(seq, k, &mut buf);
+                Some((
+                    std::mem::take(&mut buf),
+                    seq.width as u32,
+                    seq.height as u32,
+                    seq.width as u32 * 3,
+                    wire::WirePixelFormat::Rgb8,
+                ))
+            } else if let Some(dir) = &a.frames {
+                crate::track::load_frame(dir, frame_id)?.map(|f| {
+                    let (fmt, bpp) = match f.format {
+                        gentrack::PixelFormat::Gray8 => (wire::WirePixelFormat::Gray8, 1),
+                        gentrack::PixelFormat::Rgb8 => (wire::WirePixelFormat::Rgb8, 3),
+                        gentrack::PixelFormat::Bgr8 => (wire::WirePixelFormat::Bgr8, 3),
+                    };
+                    let (w, h) = (f.width as u32, f.height as u32);
+                    (f.data, w, h, w * bpp, fmt)
+                })
+            } else {
+                None
+            };
             if let Some((data, w, h, stride, fmt)) = img {
                 let s = frame_pub.loan_slice_uninit(data.len())?;
                 let mut s = s.write_from_slice(&data);
                 capture_ns = wire::monotonic_ns();
-                *s.user_header_mut() = wire::FrameHeader {
-                    frame_id,
-                    capture_ns,
-                    width: w,
-                    height: h,
-                    stride,
-                    pixel_format: fmt as u32,
-                };
+                *s.user_header_mut() =
+                    wire::FrameHeader { frame_id, capture_ns, width: w, height: h, stride, pixel_format: fmt as u32 };
                 s.send()?;
                 frame_note.notify()?;
                 buf = data;
@@ -188,12 +163,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         let n = frame_dets.len().min(wire::MAX_DETECTIONS);
         let mut s = det_pub.loan_slice_uninit(n)?;
         let (w, h) = size.unwrap_or((0, 0));
-        *s.user_header_mut() = wire::DetectionListHeader {
-            frame_id,
-            capture_ns,
-            image_width: w,
-            image_height: h,
-        };
+        *s.user_header_mut() = wire::DetectionListHeader { frame_id, capture_ns, image_width: w, image_height: h };
         let s = s.write_from_fn(|i| wire::WireDetection::from_core(&frame_dets[i]));
         s.send()?;
         det_note.notify()?;
@@ -215,7 +185,8 @@ pub struct TapArgs {
     /// Stop after this many seconds without a track list (once one has arrived).
     #[arg(long)]
     idle_exit: Option<f64>,
-    /// Write {"count", "e2e_us": {"p50","p99","p999","max"}} here (capture stamp to receipt).
+    /// Write {"count", "missed", "e2e_us": {"p50","p99","p999","max"}} here (latency from the
+    /// capture stamp to receipt; missed = lists lost to this subscriber's queue overflowing).
     #[arg(long)]
     latency: Option<PathBuf>,
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
@@ -235,6 +206,7 @@ pub fn tap(a: TapArgs) -> Result<()> {
     let mut count = 0u64;
     let mut last = Instant::now();
     let mut seen_any = false;
+    let (mut missed, mut last_seq) = (0u64, None::<u64>);
     'outer: loop {
         let r = waitset.wait_and_process_once_with_timeout(
             |id| {
@@ -249,14 +221,16 @@ pub fn tap(a: TapArgs) -> Result<()> {
             let now = wire::monotonic_ns();
             let hd = *s.user_header();
             h.record(now.saturating_sub(hd.capture_ns).max(1)).ok();
+            // The daemon numbers its lists; a gap is what this subscriber missed (its queue
+            // overflowed) and a step back is a restarted daemon.
+            if let Some(prev) = last_seq {
+                if hd.sequence > prev {
+                    missed += hd.sequence - prev - 1;
+                }
+            }
+            last_seq = Some(hd.sequence);
             for t in s.payload() {
-                gentrack::mot::format_row(
-                    hd.frame_id,
-                    t.id,
-                    [t.x, t.y, t.w, t.h],
-                    t.score,
-                    &mut out,
-                );
+                gentrack::mot::format_row(hd.frame_id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut out);
             }
             count += 1;
             seen_any = true;
@@ -267,8 +241,7 @@ pub fn tap(a: TapArgs) -> Result<()> {
         }
         if matches!(
             r,
-            iceoryx2::waitset::WaitSetRunResult::TerminationRequest
-                | iceoryx2::waitset::WaitSetRunResult::Interrupt
+            iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
         ) {
             break;
         }
@@ -280,14 +253,16 @@ pub fn tap(a: TapArgs) -> Result<()> {
             }
         }
     }
+    if missed > 0 {
+        eprintln!("gentrack tap: {missed} track lists missed (this subscriber fell behind)");
+    }
     if let Some(p) = &a.out {
         std::fs::write(p, &out).with_context(|| format!("{}: cannot write", p.display()))?;
     }
     if let Some(p) = &a.latency {
         let us = |v: u64| v as f64 / 1000.0;
-        let j = serde_json::json!({"count": count, "e2e_us": {"p50": us(h.value_at_quantile(0.5)), "p99": us(h.value_at_quantile(0.99)), "p999": us(h.value_at_quantile(0.999)), "max": us(h.max())}});
-        let mut f =
-            std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?;
+        let j = serde_json::json!({"count": count, "missed": missed, "e2e_us": {"p50": us(h.value_at_quantile(0.5)), "p99": us(h.value_at_quantile(0.99)), "p999": us(h.value_at_quantile(0.999)), "max": us(h.max())}});
+        let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?;
         writeln!(f, "{j}")?;
     }
     Ok(())
@@ -337,8 +312,7 @@ pub fn stats(a: StatsArgs) -> Result<()> {
         }
         if matches!(
             r,
-            iceoryx2::waitset::WaitSetRunResult::TerminationRequest
-                | iceoryx2::waitset::WaitSetRunResult::Interrupt
+            iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
         ) {
             return Ok(());
         }

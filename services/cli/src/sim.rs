@@ -29,26 +29,17 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--frames must be at least 1");
     }
     let seq = generate(a.scene, a.frames, a.seed);
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("{}: cannot create", a.out.display()))?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let (mut gt, mut det) = (String::new(), String::new());
     for (k, f) in seq.frames.iter().enumerate() {
         let n = k + 1;
         for g in &f.gt {
             let [x, y, w, h] = g.bbox.to_tlwh();
-            writeln!(
-                gt,
-                "{n},{},{x:.2},{y:.2},{w:.2},{h:.2},1,{},{:.3}",
-                g.id, g.class_id, g.visibility
-            )?;
+            writeln!(gt, "{n},{},{x:.2},{y:.2},{w:.2},{h:.2},1,{},{:.3}", g.id, g.class_id, g.visibility)?;
         }
         for d in &f.detections {
             let [x, y, w, h] = d.bbox.to_tlwh();
-            writeln!(
-                det,
-                "{n},-1,{x:.2},{y:.2},{w:.2},{h:.2},{:.4},{},-1,-1",
-                d.score, d.class_id
-            )?;
+            writeln!(det, "{n},-1,{x:.2},{y:.2},{w:.2},{h:.2},{:.4},{},-1,-1", d.score, d.class_id)?;
         }
     }
     let name = match a.scene {
@@ -60,8 +51,7 @@ pub fn run(a: Args) -> Result<()> {
         a.seed, seq.fps, a.frames, seq.width, seq.height
     );
     let w = |p: &str, s: &str| {
-        std::fs::write(a.out.join(p), s)
-            .with_context(|| format!("{}: cannot write", a.out.join(p).display()))
+        std::fs::write(a.out.join(p), s).with_context(|| format!("{}: cannot write", a.out.join(p).display()))
     };
     w("gt.txt", &gt)?;
     w("det.txt", &det)?;
@@ -73,14 +63,9 @@ pub fn run(a: Args) -> Result<()> {
         for k in 0..seq.frames.len() {
             render(&seq, k, &mut buf);
             let p = dir.join(format!("{:06}.png", k + 1));
-            let img = image::RgbImage::from_raw(
-                seq.width as u32,
-                seq.height as u32,
-                std::mem::take(&mut buf),
-            )
-            .expect("buffer size");
-            img.save(&p)
-                .with_context(|| format!("{}: cannot write", p.display()))?;
+            let img = image::RgbImage::from_raw(seq.width as u32, seq.height as u32, std::mem::take(&mut buf))
+                .expect("buffer size");
+            img.save(&p).with_context(|| format!("{}: cannot write", p.display()))?;
             buf = img.into_raw();
         }
     }

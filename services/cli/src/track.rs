@@ -39,11 +39,8 @@ pub struct Args {
 /// Applies `NAME=VALUE` overrides (see `Params::set`).
 pub fn apply_overrides(p: &mut Params, sets: &[String]) -> Result<()> {
     for s in sets {
-        let (k, v) = s
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--set {s}: expected NAME=VALUE"))?;
-        p.set(k.trim(), v.trim())
-            .map_err(|e| anyhow!("--set {s}: {e}"))?;
+        let (k, v) = s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected NAME=VALUE"))?;
+        p.set(k.trim(), v.trim()).map_err(|e| anyhow!("--set {s}: {e}"))?;
     }
     Ok(())
 }
@@ -60,22 +57,15 @@ pub fn load_frame(dir: &Path, frame: u64) -> Result<Option<Frame>> {
         for ext in ["jpg", "png", "ppm", "pgm"] {
             let p = dir.join(sub).join(format!("{frame:06}.{ext}"));
             if p.is_file() {
-                let img = image::open(&p)
-                    .with_context(|| format!("{}: cannot decode image", p.display()))?;
+                let img = image::open(&p).with_context(|| format!("{}: cannot decode image", p.display()))?;
                 let (w, h) = (img.width() as usize, img.height() as usize);
                 return Ok(Some(match img {
-                    image::DynamicImage::ImageLuma8(g) => Frame {
-                        data: g.into_raw(),
-                        width: w,
-                        height: h,
-                        format: PixelFormat::Gray8,
-                    },
-                    other => Frame {
-                        data: other.into_rgb8().into_raw(),
-                        width: w,
-                        height: h,
-                        format: PixelFormat::Rgb8,
-                    },
+                    image::DynamicImage::ImageLuma8(g) => {
+                        Frame { data: g.into_raw(), width: w, height: h, format: PixelFormat::Gray8 }
+                    }
+                    other => {
+                        Frame { data: other.into_rgb8().into_raw(), width: w, height: h, format: PixelFormat::Rgb8 }
+                    }
                 }));
             }
         }
@@ -100,8 +90,7 @@ pub fn run(a: Args) -> Result<()> {
         _ => None,
     };
     let fan = Threads(a.threads.max(1));
-    let mut hist =
-        Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds");
+    let mut hist = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds");
     let mut out = String::new();
     let tty = std::io::stderr().is_terminal();
     let mut rejected = 0usize;
@@ -113,28 +102,14 @@ pub fn run(a: Args) -> Result<()> {
         };
         let image = match &frame {
             Some(fr) => Some(
-                ImageView::new(
-                    &fr.data,
-                    fr.width,
-                    fr.height,
-                    fr.width * fr.format.bytes_per_pixel(),
-                    fr.format,
-                )
-                .map_err(|e| anyhow!("frame {f}: {e}"))?,
+                ImageView::new(&fr.data, fr.width, fr.height, fr.width * fr.format.bytes_per_pixel(), fr.format)
+                    .map_err(|e| anyhow!("frame {f}: {e}"))?,
             ),
             None => None,
         };
         let d = dets.get((f - 1) as usize).unwrap_or(&empty);
         let t0 = Instant::now();
-        let r = tracker.step_with(
-            &FrameInput {
-                frame: f,
-                detections: d,
-                image,
-                image_size: size,
-            },
-            &fan,
-        );
+        let r = tracker.step_with(&FrameInput { frame: f, detections: d, image, image_size: size }, &fan);
         let dt = t0.elapsed().as_nanos() as u64;
         hist.record(dt.max(1)).ok();
         rejected += r.rejected;
@@ -158,8 +133,7 @@ pub fn run(a: Args) -> Result<()> {
             "frames": n,
             "step_us": { "mean": hist.mean() / 1000.0, "p50": us(0.5), "p90": us(0.9), "p99": us(0.99), "max": hist.max() as f64 / 1000.0 }
         });
-        let mut f =
-            std::fs::File::create(s).with_context(|| format!("{}: cannot write", s.display()))?;
+        let mut f = std::fs::File::create(s).with_context(|| format!("{}: cannot write", s.display()))?;
         writeln!(f, "{}", serde_json::to_string_pretty(&j)?)?;
     }
     Ok(())

@@ -16,11 +16,7 @@ fn tmpdir(name: &str) -> PathBuf {
 }
 
 fn ok(o: Output) -> String {
-    assert!(
-        o.status.success(),
-        "failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    assert!(o.status.success(), "failed: {}", String::from_utf8_lossy(&o.stderr));
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -38,13 +34,7 @@ fn fails_naming(o: Output, file: &Path, line: usize) {
 #[test]
 fn sim_track_eval_round_trip() {
     let d = tmpdir("round");
-    ok(bin()
-        .args([
-            "sim", "--scene", "crowd", "--frames", "60", "--seed", "4", "--out",
-        ])
-        .arg(&d)
-        .output()
-        .unwrap());
+    ok(bin().args(["sim", "--scene", "crowd", "--frames", "60", "--seed", "4", "--out"]).arg(&d).output().unwrap());
     for f in ["gt.txt", "det.txt", "seqinfo.ini"] {
         assert!(d.join(f).is_file(), "{f}");
     }
@@ -60,16 +50,13 @@ fn sim_track_eval_round_trip() {
         .arg(&stats)
         .output()
         .unwrap());
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
     assert_eq!(s["frames"], 60);
     for k in ["mean", "p50", "p90", "p99", "max"] {
         assert!(s["step_us"][k].as_f64().unwrap() > 0.0, "{k}");
     }
     let first = std::fs::read_to_string(&res).unwrap();
-    assert!(first
-        .lines()
-        .all(|l| l.split(',').count() == 10 && l.ends_with(",-1,-1,-1")));
+    assert!(first.lines().all(|l| l.split(',').count() == 10 && l.ends_with(",-1,-1,-1")));
     // Same seed, more threads: identical bytes.
     let res2 = d.join("res2.txt");
     ok(bin()
@@ -82,22 +69,12 @@ fn sim_track_eval_round_trip() {
         .output()
         .unwrap());
     assert_eq!(first, std::fs::read_to_string(&res2).unwrap());
-    let out = ok(bin()
-        .arg("eval")
-        .arg("--gt")
-        .arg(d.join("gt.txt"))
-        .arg("--res")
-        .arg(&res)
-        .arg("--json")
-        .output()
-        .unwrap());
+    let out =
+        ok(bin().arg("eval").arg("--gt").arg(d.join("gt.txt")).arg("--res").arg(&res).arg("--json").output().unwrap());
     let m: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let mut keys: Vec<&str> = m.as_object().unwrap().keys().map(|k| k.as_str()).collect();
     keys.sort_unstable();
-    assert_eq!(
-        keys,
-        ["ATA", "AssA", "DetA", "FN", "FP", "HOTA", "IDF1", "IDSW", "MOTA"]
-    );
+    assert_eq!(keys, ["ATA", "AssA", "DetA", "FN", "FP", "HOTA", "IDF1", "IDSW", "MOTA"]);
     assert!(m["HOTA"].as_f64().unwrap() > 50.0);
 }
 
@@ -105,9 +82,7 @@ fn sim_track_eval_round_trip() {
 fn rendered_frames_feed_the_appearance_path() {
     let d = tmpdir("frames");
     ok(bin()
-        .args([
-            "sim", "--scene", "barn", "--frames", "8", "--seed", "1", "--render", "--out",
-        ])
+        .args(["sim", "--scene", "barn", "--frames", "8", "--seed", "1", "--render", "--out"])
         .arg(&d)
         .output()
         .unwrap());
@@ -130,10 +105,7 @@ fn rendered_frames_feed_the_appearance_path() {
 fn bad_detection_files_name_file_and_line() {
     let d = tmpdir("bad");
     let cases: [(&str, usize); 5] = [
-        (
-            "Frame,X_UL,Y_UL,W,H,PDET\n1,1,2,3,4,0.9\n2,1,2,x,4,0.9\n",
-            3,
-        ),
+        ("Frame,X_UL,Y_UL,W,H,PDET\n1,1,2,3,4,0.9\n2,1,2,x,4,0.9\n", 3),
         ("1,-1,1,2,3,4,0.9\n0,-1,1,2,3,4,0.9\n", 2),
         ("1,-1,1,2,3,4,0.9\n\n2,-1,1,2\n", 3),
         ("Frame,Left,Top\n1,2,3\n", 1),
@@ -143,14 +115,7 @@ fn bad_detection_files_name_file_and_line() {
         let f = d.join(format!("det{k}.txt"));
         std::fs::write(&f, text).unwrap();
         fails_naming(
-            bin()
-                .arg("track")
-                .arg("--det")
-                .arg(&f)
-                .arg("--out")
-                .arg(d.join("o.txt"))
-                .output()
-                .unwrap(),
+            bin().arg("track").arg("--det").arg(&f).arg("--out").arg(d.join("o.txt")).output().unwrap(),
             &f,
             *line,
         );
@@ -163,47 +128,14 @@ fn bad_gt_and_result_files_name_file_and_line() {
     let gt = d.join("gt.txt");
     std::fs::write(&gt, "1,1,0,0,10,10,1,1,1\n2,1,0,0,10,10,1,1,1\n").unwrap();
     let res = d.join("res.txt");
-    std::fs::write(
-        &res,
-        "1,1,0,0,10,10,1,-1,-1,-1\n2,1,0,0,ten,10,1,-1,-1,-1\n",
-    )
-    .unwrap();
-    fails_naming(
-        bin()
-            .arg("eval")
-            .arg("--gt")
-            .arg(&gt)
-            .arg("--res")
-            .arg(&res)
-            .output()
-            .unwrap(),
-        &res,
-        2,
-    );
+    std::fs::write(&res, "1,1,0,0,10,10,1,-1,-1,-1\n2,1,0,0,ten,10,1,-1,-1,-1\n").unwrap();
+    fails_naming(bin().arg("eval").arg("--gt").arg(&gt).arg("--res").arg(&res).output().unwrap(), &res, 2);
     let bad_gt = d.join("gt2.txt");
     std::fs::write(&bad_gt, "1,1,0,0,10,10\n").unwrap();
-    fails_naming(
-        bin()
-            .arg("eval")
-            .arg("--gt")
-            .arg(&bad_gt)
-            .arg("--res")
-            .arg(&res)
-            .output()
-            .unwrap(),
-        &bad_gt,
-        1,
-    );
+    fails_naming(bin().arg("eval").arg("--gt").arg(&bad_gt).arg("--res").arg(&res).output().unwrap(), &bad_gt, 1);
     // A result frame beyond the sequence is refused, not ignored.
     std::fs::write(&res, "9,1,0,0,10,10,1,-1,-1,-1\n").unwrap();
-    let o = bin()
-        .arg("eval")
-        .arg("--gt")
-        .arg(&gt)
-        .arg("--res")
-        .arg(&res)
-        .output()
-        .unwrap();
+    let o = bin().arg("eval").arg("--gt").arg(&gt).arg("--res").arg(&res).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("frame 9"));
 }
@@ -211,11 +143,7 @@ fn bad_gt_and_result_files_name_file_and_line() {
 #[test]
 fn bad_parameters_are_refused() {
     let d = tmpdir("param");
-    ok(bin()
-        .args(["sim", "--scene", "crowd", "--frames", "5", "--out"])
-        .arg(&d)
-        .output()
-        .unwrap());
+    ok(bin().args(["sim", "--scene", "crowd", "--frames", "5", "--out"]).arg(&d).output().unwrap());
     let o = bin()
         .arg("track")
         .arg("--det")

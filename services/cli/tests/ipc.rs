@@ -48,10 +48,7 @@ impl Daemon {
         let stop = Arc::new(AtomicBool::new(false));
         let s = stop.clone();
         let handle = std::thread::spawn(move || run(&cfg, &s).expect("daemon run"));
-        Daemon {
-            stop,
-            handle: Some(handle),
-        }
+        Daemon { stop, handle: Some(handle) }
     }
 
     fn stop(mut self) -> gentrackd::RunSummary {
@@ -62,19 +59,8 @@ impl Daemon {
 
 fn spawn_tap(p: &str, camera: &str, out: &Path, count: usize, latency: Option<&Path>) -> Child {
     let mut c = bin();
-    c.args([
-        "tap",
-        "--camera",
-        camera,
-        "--iox-prefix",
-        p,
-        "--count",
-        &count.to_string(),
-        "--idle-exit",
-        "20",
-        "--out",
-    ])
-    .arg(out);
+    c.args(["tap", "--camera", camera, "--iox-prefix", p, "--count", &count.to_string(), "--idle-exit", "20", "--out"])
+        .arg(out);
     if let Some(l) = latency {
         c.arg("--latency").arg(l);
     }
@@ -96,16 +82,7 @@ fn replay_daemon_tap_equals_offline_tracking() {
     let p = prefix("eq");
     let n = 150;
     assert!(bin()
-        .args([
-            "sim",
-            "--scene",
-            "crowd",
-            "--frames",
-            &n.to_string(),
-            "--seed",
-            "3",
-            "--out"
-        ])
+        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", "3", "--out"])
         .arg(&d)
         .status()
         .unwrap()
@@ -115,18 +92,7 @@ fn replay_daemon_tap_equals_offline_tracking() {
     let daemon = Daemon::start(cfg);
     let tap = spawn_tap(&p, "cam0", &d.join("tap.txt"), n, Some(&d.join("lat.json")));
     let replay = bin()
-        .args([
-            "replay",
-            "--camera",
-            "cam0",
-            "--iox-prefix",
-            &p,
-            "--fps",
-            "500",
-            "--wait-taps",
-            "1",
-            "--det",
-        ])
+        .args(["replay", "--camera", "cam0", "--iox-prefix", &p, "--fps", "500", "--wait-taps", "1", "--det"])
         .arg(d.join("det.txt"))
         .spawn()
         .unwrap();
@@ -143,8 +109,7 @@ fn replay_daemon_tap_equals_offline_tracking() {
         std::fs::read_to_string(d.join("offline.txt")).unwrap(),
         "daemon output differs from gentrack track"
     );
-    let lat: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("lat.json")).unwrap()).unwrap();
+    let lat: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("lat.json")).unwrap()).unwrap();
     assert_eq!(lat["count"], n);
     assert!(lat["e2e_us"]["p50"].as_f64().unwrap() > 0.0);
 }
@@ -155,17 +120,7 @@ fn frames_over_shared_memory_feed_appearance() {
     let p = prefix("fr");
     let n = 25;
     assert!(bin()
-        .args([
-            "sim",
-            "--scene",
-            "barn",
-            "--frames",
-            &n.to_string(),
-            "--seed",
-            "5",
-            "--render",
-            "--out"
-        ])
+        .args(["sim", "--scene", "barn", "--frames", &n.to_string(), "--seed", "5", "--render", "--out"])
         .arg(&d)
         .status()
         .unwrap()
@@ -176,18 +131,7 @@ fn frames_over_shared_memory_feed_appearance() {
     let daemon = Daemon::start(cfg);
     let tap = spawn_tap(&p, "barn", &d.join("tap.txt"), n, None);
     let replay = bin()
-        .args([
-            "replay",
-            "--camera",
-            "barn",
-            "--iox-prefix",
-            &p,
-            "--fps",
-            "100",
-            "--wait-taps",
-            "1",
-            "--det",
-        ])
+        .args(["replay", "--camera", "barn", "--iox-prefix", &p, "--fps", "100", "--wait-taps", "1", "--det"])
         .arg(d.join("det.txt"))
         .arg("--frames")
         .arg(&d)
@@ -197,10 +141,7 @@ fn frames_over_shared_memory_feed_appearance() {
     assert!(wait(tap, Duration::from_secs(60)).success());
     let summary = daemon.stop();
     assert_eq!(summary.frames, n as u64);
-    assert_eq!(
-        summary.frames_missing, 0,
-        "every list should have met its frame"
-    );
+    assert_eq!(summary.frames_missing, 0, "every list should have met its frame");
     track_file(&d.join("det.txt"), Some(&d), &d.join("offline.txt"));
     assert_eq!(
         std::fs::read_to_string(d.join("tap.txt")).unwrap(),
@@ -225,35 +166,16 @@ fn daemon_binary_exits_cleanly_on_sigterm() {
     // Wait until the daemon's services exist (its detections subscriber is up).
     let t0 = Instant::now();
     let stats = bin()
-        .args([
-            "stats",
-            "--camera",
-            "sig",
-            "--iox-prefix",
-            &p,
-            "--count",
-            "1",
-        ])
+        .args(["stats", "--camera", "sig", "--iox-prefix", &p, "--count", "1"])
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
     let out = stats.wait_with_output().unwrap();
-    assert!(
-        String::from_utf8_lossy(&out.stdout).contains("sig frames 0"),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("sig frames 0"), "{}", String::from_utf8_lossy(&out.stdout));
     assert!(t0.elapsed() < Duration::from_secs(30));
-    assert!(Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
     let status = wait(child, Duration::from_secs(20));
     assert!(status.success(), "{status:?}");
     let text = std::fs::read_to_string(&log).unwrap();
-    assert!(
-        text.contains("#[StartTime") || text.contains("Tag=e2e"),
-        "{text}"
-    );
+    assert!(text.contains("#[StartTime") || text.contains("Tag=e2e"), "{text}");
 }

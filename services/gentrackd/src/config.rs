@@ -28,6 +28,7 @@ struct RawCamera {
     threads: Option<usize>,
     frames: Option<bool>,
     frame_wait_ms: Option<u64>,
+    max_detections: Option<usize>,
     #[serde(default)]
     params: BTreeMap<String, toml::Value>,
 }
@@ -35,8 +36,7 @@ struct RawCamera {
 /// Reads and validates a configuration file: one [`DaemonConfig`] per `[[camera]]`.
 /// `prefix_override` (from the command line or environment) wins over the file's `iox_prefix`.
 pub fn load(path: &Path, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     parse(&text, prefix_override).map_err(|e| format!("{}: {e}", path.display()))
 }
 
@@ -46,9 +46,7 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
     if raw.camera.is_empty() {
         return Err("no [[camera]] section".into());
     }
-    let prefix = prefix_override
-        .or(raw.iox_prefix)
-        .unwrap_or_else(|| gentrack_wire::prefix_from(None));
+    let prefix = prefix_override.or(raw.iox_prefix).unwrap_or_else(|| gentrack_wire::prefix_from(None));
     let stats = Duration::from_millis(raw.stats_interval_ms.unwrap_or(1000));
     if stats < Duration::from_millis(10) {
         return Err("stats_interval_ms must be at least 10".into());
@@ -56,16 +54,8 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
     let mut out: Vec<DaemonConfig> = Vec::new();
     for c in raw.camera {
         let at = |m: String| format!("camera '{}': {m}", c.name);
-        if c.name.is_empty()
-            || !c
-                .name
-                .chars()
-                .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
-        {
-            return Err(format!(
-                "camera name '{}' must be non-empty letters, digits, '_' or '-'",
-                c.name
-            ));
+        if c.name.is_empty() || !c.name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-') {
+            return Err(format!("camera name '{}' must be non-empty letters, digits, '_' or '-'", c.name));
         }
         if out.iter().any(|o| o.camera == c.name) {
             return Err(at("appears twice".into()));
@@ -90,6 +80,14 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
             return Err(at(format!("frame_wait_ms = {wait} is above 10000")));
         }
         d.frame_wait = Duration::from_millis(wait);
+        d.max_detections = c.max_detections.unwrap_or(gentrack_wire::MAX_DETECTIONS);
+        if d.max_detections == 0 || d.max_detections > gentrack_wire::MAX_DETECTIONS {
+            return Err(at(format!(
+                "max_detections = {} is not in 1..={}",
+                d.max_detections,
+                gentrack_wire::MAX_DETECTIONS
+            )));
+        }
         let mut p = Params::for_variant(d.variant);
         for (k, v) in &c.params {
             let text = match v {
@@ -98,15 +96,11 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
                 toml::Value::Float(f) => f.to_string(),
                 other => return Err(at(format!("params.{k}: {other} is not a number or string"))),
             };
-            p.set(k, &text)
-                .map_err(|e| at(format!("params.{k}: {}", e.message)))?;
+            p.set(k, &text).map_err(|e| at(format!("params.{k}: {}", e.message)))?;
         }
         p.validate().map_err(|e| at(format!("params: {e}")))?;
         d.params = p;
-        d.histogram_log = raw
-            .histogram_log_dir
-            .as_ref()
-            .map(|dir| dir.join(format!("{}.hlog", c.name)));
+        d.histogram_log = raw.histogram_log_dir.as_ref().map(|dir| dir.join(format!("{}.hlog", c.name)));
         out.push(d);
     }
     Ok(out)
@@ -137,18 +131,8 @@ mod tests {
         .unwrap();
         assert_eq!(c.len(), 2);
         assert_eq!(
-            (
-                c[0].camera.as_str(),
-                c[0].variant,
-                c[0].seed,
-                c[0].frame_wait
-            ),
-            (
-                "cam0",
-                gentrack::Variant::Strengthen,
-                4,
-                Duration::from_millis(30)
-            )
+            (c[0].camera.as_str(), c[0].variant, c[0].seed, c[0].frame_wait),
+            ("cam0", gentrack::Variant::Strengthen, 4, Duration::from_millis(30))
         );
         assert_eq!(c[0].params.max_age, 45);
         assert_eq!(c[1].variant, gentrack::Variant::Super);
@@ -159,28 +143,13 @@ mod tests {
     fn bad_files_are_refused_with_reasons() {
         let cases = [
             ("[[camera]]\nname = \"a\"\ncolour = 1\n", "unknown field"),
-            (
-                "[[camera]]\nname = \"a\"\nvariant = \"fast\"\n",
-                "unknown variant",
-            ),
+            ("[[camera]]\nname = \"a\"\nvariant = \"fast\"\n", "unknown variant"),
             ("[[camera]]\nname = \"a\"\nparams = { eta = 3.0 }\n", "eta"),
-            (
-                "[[camera]]\nname = \"a\"\nparams = { wobble = 1 }\n",
-                "unknown parameter",
-            ),
-            (
-                "[[camera]]\nname = \"a\"\n[[camera]]\nname = \"a\"\n",
-                "twice",
-            ),
+            ("[[camera]]\nname = \"a\"\nparams = { wobble = 1 }\n", "unknown parameter"),
+            ("[[camera]]\nname = \"a\"\n[[camera]]\nname = \"a\"\n", "twice"),
             ("[[camera]]\nname = \"a b\"\n", "camera name"),
-            (
-                "[[camera]]\nname = \"a\"\nframe_wait_ms = 5\n",
-                "frames = false",
-            ),
-            (
-                "stats_interval_ms = 1\n[[camera]]\nname = \"a\"\n",
-                "stats_interval_ms",
-            ),
+            ("[[camera]]\nname = \"a\"\nframe_wait_ms = 5\n", "frames = false"),
+            ("stats_interval_ms = 1\n[[camera]]\nname = \"a\"\n", "stats_interval_ms"),
             ("iox_prefix = \"x\"\n", "no [[camera]]"),
             ("[[camera]\n", "expected"),
         ];

@@ -5,6 +5,7 @@
 //! same `run` in-process beside real peer processes.
 
 pub mod config;
+pub mod validate;
 
 use anyhow::{anyhow, Context, Result};
 use gentrack::{Detection, FrameInput, ImageView, Params, Threads, Tracker, Variant};
@@ -36,6 +37,8 @@ pub struct DaemonConfig {
     pub frame_wait: Duration,
     /// How often a stats snapshot is published and logged.
     pub stats_interval: Duration,
+    /// Most detections a list may carry; the rest are rejected and counted.
+    pub max_detections: usize,
     /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
     pub histogram_log: Option<std::path::PathBuf>,
 }
@@ -53,6 +56,7 @@ impl DaemonConfig {
             frame_wait: Duration::ZERO,
             stats_interval: Duration::from_secs(1),
             histogram_log: None,
+            max_detections: wire::MAX_DETECTIONS,
         }
     }
 }
@@ -68,6 +72,10 @@ pub struct RunSummary {
     pub rejected: u64,
     /// Lists tracked without their frame.
     pub frames_missing: u64,
+    /// Rejections by kind.
+    pub rejections: validate::Rejections,
+    /// Dead peer nodes whose resources were cleaned up.
+    pub dead_nodes_cleaned: u64,
     /// Capture-to-publish latency over the whole run.
     pub end_to_end: LatencyTotals,
 }
@@ -85,7 +93,11 @@ struct Pending {
     header: wire::DetectionListHeader,
     detections: Vec<Detection>,
     received: Instant,
+    /// The frame id went back: reset the tracker before this list.
+    restart: bool,
 }
+
+type FrameSample = iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>;
 
 fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds")
@@ -101,35 +113,31 @@ fn summary(h: &Histogram<u64>) -> wire::LatencySummary {
     }
 }
 
+/// Per-interval stage histograms, the whole-run end-to-end histogram, and the interval clock.
+struct Latency {
+    ingest: Histogram<u64>,
+    step: Histogram<u64>,
+    e2e: Histogram<u64>,
+    e2e_all: Histogram<u64>,
+    since: Instant,
+    frames_at: u64,
+}
+
 /// Runs the daemon until `shutdown` is set or SIGINT / SIGTERM arrives; finishes the list in
 /// flight, publishes final stats and returns the totals.
 pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     let config = wire::config(&cfg.iox_prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new()
-        .config(&config)
-        .create::<ipc::Service>()
-        .context("creating the iceoryx2 node")?;
+    let node = NodeBuilder::new().config(&config).create::<ipc::Service>().context("creating the iceoryx2 node")?;
+    // A daemon or peer killed before us leaves stale resources: clean them before serving.
+    let cleaned = node.try_cleanup_dead_nodes();
+    if cleaned.cleanups > 0 {
+        tracing::warn!(camera = %cfg.camera, cleaned = cleaned.cleanups, "removed resources of dead iceoryx2 nodes");
+    }
     let svc = wire::Services::open(&node, &cfg.camera).map_err(|e| anyhow!(e))?;
-    let det_sub = svc
-        .detections
-        .subscriber_builder()
-        .create()
-        .context("detections subscriber")?;
-    let det_listener = svc
-        .detections_event
-        .listener_builder()
-        .create()
-        .context("detections listener")?;
-    let frame_sub = svc
-        .frames
-        .subscriber_builder()
-        .create()
-        .context("frames subscriber")?;
-    let frame_listener = svc
-        .frames_event
-        .listener_builder()
-        .create()
-        .context("frames listener")?;
+    let det_sub = svc.detections.subscriber_builder().create().context("detections subscriber")?;
+    let det_listener = svc.detections_event.listener_builder().create().context("detections listener")?;
+    let frame_sub = svc.frames.subscriber_builder().create().context("frames subscriber")?;
+    let frame_listener = svc.frames_event.listener_builder().create().context("frames listener")?;
     let track_pub = svc
         .tracks
         .publisher_builder()
@@ -137,64 +145,44 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
         .context("tracks publisher")?;
-    let track_notifier = svc
-        .tracks_event
-        .notifier_builder()
-        .create()
-        .context("tracks notifier")?;
-    let stats_pub = svc
-        .stats
-        .publisher_builder()
-        .create()
-        .context("stats publisher")?;
-    let stats_notifier = svc
-        .stats_event
-        .notifier_builder()
-        .create()
-        .context("stats notifier")?;
+    let track_notifier = svc.tracks_event.notifier_builder().create().context("tracks notifier")?;
+    let stats_pub = svc.stats.publisher_builder().create().context("stats publisher")?;
+    let stats_notifier = svc.stats_event.notifier_builder().create().context("stats notifier")?;
 
-    let waitset = WaitSetBuilder::new()
-        .create::<ipc::Service>()
-        .context("waitset")?;
-    let det_guard = waitset
-        .attach_notification(&det_listener)
-        .context("attach detections")?;
-    let frame_guard = waitset
-        .attach_notification(&frame_listener)
-        .context("attach frames")?;
-    let tick_guard = waitset
-        .attach_interval(cfg.stats_interval)
-        .context("attach stats interval")?;
+    let waitset = WaitSetBuilder::new().create::<ipc::Service>().context("waitset")?;
+    let det_guard = waitset.attach_notification(&det_listener).context("attach detections")?;
+    let frame_guard = waitset.attach_notification(&frame_listener).context("attach frames")?;
+    let tick_guard = waitset.attach_interval(cfg.stats_interval).context("attach stats interval")?;
 
     let mut tracker = Tracker::new(cfg.params.clone(), cfg.seed).map_err(|e| anyhow!("{e}"))?;
     let fan = Threads(cfg.threads.max(1));
     let mut pending: VecDeque<Pending> = VecDeque::new();
-    let mut frames: VecDeque<iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>> =
-        VecDeque::new();
-    let (mut ingest_h, mut step_h, mut e2e_h, mut e2e_all) = (hist(), hist(), hist(), hist());
-    let mut sum = RunSummary::default();
+    let mut frames: VecDeque<FrameSample> = VecDeque::new();
+    let mut lat =
+        Latency { ingest: hist(), step: hist(), e2e: hist(), e2e_all: hist(), since: Instant::now(), frames_at: 0 };
+    let mut sum = RunSummary { dead_nodes_cleaned: cleaned.cleanups, ..Default::default() };
+    let mut rej = validate::Rejections::default();
+    let mut limit = validate::RateLimit::new(Duration::from_secs(1));
+    let mut last_frame_id: Option<u64> = None;
+    let mut detector_seen = false;
     let mut sequence = 0u64;
-    let (mut last_tick, mut frames_at_tick) = (Instant::now(), 0u64);
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
 
-    let publish_stats = |sum: &RunSummary,
-                         ingest_h: &mut Histogram<u64>,
-                         step_h: &mut Histogram<u64>,
-                         e2e_h: &mut Histogram<u64>,
-                         last_tick: &mut Instant,
-                         frames_at_tick: &mut u64| {
-        let dt = last_tick.elapsed().as_secs_f64().max(1e-9);
-        let fps = (sum.frames - *frames_at_tick) as f64 / dt;
+    let publish_stats = |sum: &RunSummary, rej: &validate::Rejections, lat: &mut Latency| {
+        let dt = lat.since.elapsed().as_secs_f64().max(1e-9);
+        let fps = (sum.frames - lat.frames_at) as f64 / dt;
         let snap = wire::StatsSnapshot {
             taken_ns: wire::monotonic_ns(),
             frames: sum.frames,
             fps: fps as f32,
-            frames_missing: sum.frames_missing as u32,
-            dropped: 0,
-            rejected_detections: sum.rejected,
-            ingest: summary(ingest_h),
-            step: summary(step_h),
-            end_to_end: summary(e2e_h),
+            frames_missing: sum.frames_missing.min(u32::MAX as u64) as u32,
+            dropped: rej.frame_gap,
+            rejected_detections: rej.detections(),
+            ingest: summary(&lat.ingest),
+            step: summary(&lat.step),
+            end_to_end: summary(&lat.e2e),
+            rejections: rej.to_wire(),
+            dead_nodes_cleaned: sum.dead_nodes_cleaned,
         };
         if let Err(e) = stats_pub.send_copy(snap) {
             tracing::warn!("stats publish failed: {e:?}");
@@ -211,13 +199,15 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             ingest_p50_us = snap.ingest.p50_us,
             ingest_p99_us = snap.ingest.p99_us,
             step_p50_us = snap.step.p50_us,
+            step_p99_us = snap.step.p99_us,
+            rejected = snap.rejected_detections,
             "stats"
         );
-        ingest_h.reset();
-        step_h.reset();
-        e2e_h.reset();
-        *last_tick = Instant::now();
-        *frames_at_tick = sum.frames;
+        lat.ingest.reset();
+        lat.step.reset();
+        lat.e2e.reset();
+        lat.since = Instant::now();
+        lat.frames_at = sum.frames;
     };
 
     loop {
@@ -225,29 +215,19 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         // Track every list whose frame is here, or whose wait is over.
         while let Some(p) = pending.front() {
             let want = p.header.frame_id;
-            while frames
-                .front()
-                .is_some_and(|f| f.user_header().frame_id < want)
-            {
-                frames.pop_front();
-            }
             let frame = frames.iter().find(|f| f.user_header().frame_id == want);
-            let waited = p.received.elapsed() >= cfg.frame_wait;
-            if frame.is_none() && !waited && !stop {
+            if frame.is_none() && p.received.elapsed() < cfg.frame_wait && !stop {
                 break;
             }
             let p = pending.pop_front().expect("front exists");
+            if p.restart {
+                tracker.reset();
+                tracing::warn!(camera = %cfg.camera, frame_id = want, "frame id went back: a new stream starts (tracker reset)");
+            }
             let image = frame.and_then(|f| {
                 let h = f.user_header();
                 let fmt = wire::WirePixelFormat::from_u32(h.pixel_format)?;
-                ImageView::new(
-                    f.payload(),
-                    h.width as usize,
-                    h.height as usize,
-                    h.stride as usize,
-                    fmt.to_core(),
-                )
-                .ok()
+                ImageView::new(f.payload(), h.width as usize, h.height as usize, h.stride as usize, fmt.to_core()).ok()
             });
             if image.is_none() && !cfg.frame_wait.is_zero() {
                 sum.frames_missing += 1;
@@ -255,18 +235,15 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             let size = (p.header.image_width > 0 && p.header.image_height > 0)
                 .then_some((p.header.image_width as f64, p.header.image_height as f64));
             let t0 = Instant::now();
-            let out = tracker.step_with(
-                &FrameInput {
-                    frame: p.header.frame_id,
-                    detections: &p.detections,
-                    image,
-                    image_size: size,
-                },
-                &fan,
-            );
-            step_h.record((t0.elapsed().as_nanos() as u64).max(1)).ok();
+            let input = FrameInput { frame: p.header.frame_id, detections: &p.detections, image, image_size: size };
+            let out = tracker.step_with(&input, &fan);
+            lat.step.record((t0.elapsed().as_nanos() as u64).max(1)).ok();
             sum.frames += 1;
             sum.rejected += out.rejected as u64;
+            // Frames at or before this list are of no further use.
+            while frames.front().is_some_and(|f| f.user_header().frame_id <= want) {
+                frames.pop_front();
+            }
             match track_pub.loan_slice_uninit(out.tracks.len()) {
                 Ok(mut s) => {
                     let now = wire::monotonic_ns();
@@ -283,12 +260,10 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                             sum.published += 1;
                             let _ = track_notifier.notify();
                             let e2e = now.saturating_sub(p.header.capture_ns).max(1);
-                            e2e_h.record(e2e).ok();
-                            e2e_all.record(e2e).ok();
+                            lat.e2e.record(e2e).ok();
+                            lat.e2e_all.record(e2e).ok();
                         }
-                        Err(e) => {
-                            tracing::warn!("track list {} not sent: {e:?}", p.header.frame_id)
-                        }
+                        Err(e) => tracing::warn!("track list {} not sent: {e:?}", p.header.frame_id),
                     }
                 }
                 Err(e) => tracing::warn!("track list {} not loaned: {e:?}", p.header.frame_id),
@@ -321,68 +296,91 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         // Drain the small topic before the big one.
         while let Some(s) = det_sub.receive().context("receiving detections")? {
             let header = *s.user_header();
-            ingest_h
-                .record(
-                    wire::monotonic_ns()
-                        .saturating_sub(header.capture_ns)
-                        .max(1),
-                )
-                .ok();
-            let detections = s.payload().iter().map(|d| d.to_core()).collect();
-            pending.push_back(Pending {
-                header,
-                detections,
-                received: Instant::now(),
-            });
+            let now = Instant::now();
+            lat.ingest.record(wire::monotonic_ns().saturating_sub(header.capture_ns).max(1)).ok();
+            detector_seen = true;
+            let restart = match validate::frame_order(last_frame_id, header.frame_id) {
+                validate::FrameOrder::Next => false,
+                validate::FrameOrder::Jump { missing } => {
+                    rej.frame_gap += missing;
+                    if let Some(n) = limit.hit("frame_gap", now) {
+                        tracing::warn!(camera = %cfg.camera, frame_id = header.frame_id, missing, events = n, "frame ids skipped");
+                    }
+                    false
+                }
+                validate::FrameOrder::Duplicate => {
+                    rej.duplicate_frame += 1;
+                    if let Some(n) = limit.hit("duplicate_frame", now) {
+                        tracing::warn!(camera = %cfg.camera, frame_id = header.frame_id, events = n, "repeated frame id: list rejected");
+                    }
+                    continue;
+                }
+                validate::FrameOrder::Restart => {
+                    rej.stream_restart += 1;
+                    frames.retain(|f| {
+                        f.user_header().frame_id >= header.frame_id
+                            && f.user_header().frame_id < header.frame_id + wire::FRAME_BUFFER as u64
+                    });
+                    true
+                }
+            };
+            last_frame_id = Some(header.frame_id);
+            let before = rej.detections();
+            let detections = validate::detections(s.payload(), &header, cfg.max_detections, &mut rej);
+            if rej.detections() > before {
+                if let Some(n) = limit.hit("detections", now) {
+                    tracing::warn!(camera = %cfg.camera, frame_id = header.frame_id, events = n, counts = ?rej, "invalid detections rejected");
+                }
+            }
+            pending.push_back(Pending { header, detections, received: now, restart });
         }
         while let Some(f) = frame_sub.receive().context("receiving frames")? {
-            frames.push_back(f);
-            if frames.len() > wire::FRAME_BUFFER {
-                frames.pop_front();
+            match validate::frame(f.user_header(), f.payload().len()) {
+                Ok(_) => {
+                    frames.push_back(f);
+                    if frames.len() > wire::FRAME_BUFFER {
+                        frames.pop_front();
+                    }
+                }
+                Err(problem) => {
+                    match problem {
+                        validate::FrameProblem::UnknownPixelFormat => rej.unknown_pixel_format += 1,
+                        validate::FrameProblem::BadSize => rej.bad_frame += 1,
+                    }
+                    if let Some(n) = limit.hit("frame", Instant::now()) {
+                        tracing::warn!(camera = %cfg.camera, frame_id = f.user_header().frame_id, ?problem, events = n, "frame rejected");
+                    }
+                }
             }
         }
         if tick {
-            publish_stats(
-                &sum,
-                &mut ingest_h,
-                &mut step_h,
-                &mut e2e_h,
-                &mut last_tick,
-                &mut frames_at_tick,
-            );
+            let c = node.try_cleanup_dead_nodes();
+            if c.cleanups > 0 {
+                sum.dead_nodes_cleaned += c.cleanups;
+                tracing::warn!(camera = %cfg.camera, cleaned = c.cleanups, "a peer died: removed its iceoryx2 resources");
+            }
+            if detector_seen && svc.detections.dynamic_config().number_of_publishers() == 0 {
+                detector_seen = false;
+                tracing::warn!(camera = %cfg.camera, "the detector disconnected; waiting for it to come back");
+            }
+            publish_stats(&sum, &rej, &mut lat);
         }
-        if matches!(
-            r,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
+        if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
             tracing::info!("termination requested");
             shutdown.store(true, Ordering::Relaxed);
         }
     }
-    publish_stats(
-        &sum,
-        &mut ingest_h,
-        &mut step_h,
-        &mut e2e_h,
-        &mut last_tick,
-        &mut frames_at_tick,
-    );
-    let q = |x: f64| e2e_all.value_at_quantile(x) as f64 / 1000.0;
-    sum.end_to_end = LatencyTotals {
-        p50_us: q(0.5),
-        p99_us: q(0.99),
-        p999_us: q(0.999),
-        max_us: e2e_all.max() as f64 / 1000.0,
-    };
+    publish_stats(&sum, &rej, &mut lat);
+    let q = |x: f64| lat.e2e_all.value_at_quantile(x) as f64 / 1000.0;
+    sum.end_to_end =
+        LatencyTotals { p50_us: q(0.5), p99_us: q(0.99), p999_us: q(0.999), max_us: lat.e2e_all.max() as f64 / 1000.0 };
+    sum.rejections = rej;
+    sum.rejected += rej.detections();
     if let Some(path) = &cfg.histogram_log {
-        write_histogram_log(path, &e2e_all)
+        write_histogram_log(path, &lat.e2e_all)
             .with_context(|| format!("{}: cannot write histogram log", path.display()))?;
     }
-    tracing::info!(
-        frames = sum.frames,
-        published = sum.published,
-        "gentrackd stopped"
-    );
+    tracing::info!(frames = sum.frames, published = sum.published, "gentrackd stopped");
     Ok(sum)
 }
 
@@ -402,10 +400,7 @@ pub fn run_all(cfgs: &[DaemonConfig], shutdown: &AtomicBool) -> Result<Vec<RunSu
                 })
             })
             .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().map_err(|_| anyhow!("camera thread panicked"))?)
-            .collect()
+        handles.into_iter().map(|h| h.join().map_err(|_| anyhow!("camera thread panicked"))?).collect()
     })
 }
 
@@ -419,7 +414,6 @@ fn write_histogram_log(path: &std::path::Path, h: &Histogram<u64>) -> Result<()>
         .with_max_value_divisor(1e3)
         .begin_log_with(&mut f, &mut ser)
         .map_err(|e| anyhow!("{e:?}"))?;
-    w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Tag::new("e2e"))
-        .map_err(|e| anyhow!("{e:?}"))?;
+    w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Tag::new("e2e")).map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }

@@ -7,11 +7,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 #[derive(Parser)]
-#[command(
-    name = "gentrackd",
-    version,
-    about = "GenTrack streaming daemon over iceoryx2"
-)]
+#[command(name = "gentrackd", version, about = "GenTrack streaming daemon over iceoryx2")]
 struct Args {
     /// Camera name (services are gentrack/<camera>/...).
     #[arg(long, default_value = "cam0")]
@@ -45,16 +41,11 @@ struct Args {
 
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
         .init();
     let a = Args::parse();
-    let prefix = a
-        .iox_prefix
-        .clone()
-        .or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok());
+    let prefix = a.iox_prefix.clone().or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok());
     let cfgs = match &a.config {
         Some(path) => match gentrackd::config::load(path, prefix) {
             Ok(c) => c,
@@ -79,10 +70,7 @@ fn main() -> ExitCode {
         println!(
             "gentrackd: configuration valid: {} camera(s): {}",
             cfgs.len(),
-            cfgs.iter()
-                .map(|c| c.camera.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
+            cfgs.iter().map(|c| c.camera.as_str()).collect::<Vec<_>>().join(", ")
         );
         return ExitCode::SUCCESS;
     }

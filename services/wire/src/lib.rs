@@ -136,6 +136,23 @@ pub struct LatencySummary {
     pub max_us: f32,
 }
 
+/// Rejections by kind since the daemon started (see gentrackd's `validate` module).
+#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("gentrack.RejectionCounts.v1")]
+#[repr(C)]
+pub struct RejectionCounts {
+    pub non_finite: u64,
+    pub bad_size: u64,
+    pub bad_score: u64,
+    pub out_of_image: u64,
+    pub too_many: u64,
+    pub duplicate_frame: u64,
+    pub stream_restart: u64,
+    pub frame_gap: u64,
+    pub bad_frame: u64,
+    pub unknown_pixel_format: u64,
+}
+
 /// Periodic statistics of one camera (payload of `gentrack/<camera>/stats`).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("gentrack.StatsSnapshot.v1")]
@@ -149,7 +166,7 @@ pub struct StatsSnapshot {
     pub fps: f32,
     /// Detection lists tracked without their frame because it did not come in time.
     pub frames_missing: u32,
-    /// Detection lists the daemon could not take in (lost on the wire).
+    /// Detection lists lost between detector and daemon (frame ids skipped).
     pub dropped: u64,
     /// Detections rejected as invalid.
     pub rejected_detections: u64,
@@ -157,14 +174,15 @@ pub struct StatsSnapshot {
     pub ingest: LatencySummary,
     pub step: LatencySummary,
     pub end_to_end: LatencySummary,
+    /// Rejections by kind.
+    pub rejections: RejectionCounts,
+    /// Dead peer nodes cleaned up (a detector killed mid-stream, say).
+    pub dead_nodes_cleaned: u64,
 }
 
 /// Current CLOCK_MONOTONIC time in nanoseconds, the clock of every timestamp on the wire.
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec and CLOCK_MONOTONIC is always available on
     // Linux; clock_gettime writes only into it.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
@@ -192,22 +210,18 @@ pub const TRACK_BUFFER: usize = 256;
 /// iceoryx2 configuration with the given global prefix, so parallel runs never cross-talk.
 pub fn config(prefix: &str) -> Result<Config, String> {
     let mut c = Config::default();
-    c.global.prefix = FileName::new(prefix.as_bytes())
-        .map_err(|e| format!("iceoryx2 prefix '{prefix}': {e:?}"))?;
+    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| format!("iceoryx2 prefix '{prefix}': {e:?}"))?;
     Ok(c)
 }
 
 /// The prefix from `--iox-prefix`, else `GENTRACK_IOX_PREFIX`, else `gentrack_`.
 pub fn prefix_from(arg: Option<&str>) -> String {
-    arg.map(str::to_string)
-        .or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok())
-        .unwrap_or_else(|| "gentrack_".into())
+    arg.map(str::to_string).or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok()).unwrap_or_else(|| "gentrack_".into())
 }
 
 /// A camera's four topics, each with its event service.
 pub struct Services {
-    pub detections:
-        publish_subscribe::PortFactory<ipc::Service, [WireDetection], DetectionListHeader>,
+    pub detections: publish_subscribe::PortFactory<ipc::Service, [WireDetection], DetectionListHeader>,
     pub detections_event: event::PortFactory<ipc::Service>,
     pub frames: publish_subscribe::PortFactory<ipc::Service, [u8], FrameHeader>,
     pub frames_event: event::PortFactory<ipc::Service>,
@@ -219,9 +233,7 @@ pub struct Services {
 
 fn name(camera: &str, topic: &str) -> Result<ServiceName, String> {
     let n = service_name(camera, topic);
-    n.as_str()
-        .try_into()
-        .map_err(|e| format!("service name '{n}': {e:?}"))
+    n.as_str().try_into().map_err(|e| format!("service name '{n}': {e:?}"))
 }
 
 impl Services {
@@ -305,15 +317,7 @@ impl WireDetection {
     /// From the core's detection.
     pub fn from_core(d: &gentrack::Detection) -> Self {
         let [x, y, w, h] = d.bbox.to_tlwh();
-        WireDetection {
-            x,
-            y,
-            w,
-            h,
-            score: d.score,
-            class_id: d.class_id,
-            _pad: 0,
-        }
+        WireDetection { x, y, w, h, score: d.score, class_id: d.class_id, _pad: 0 }
     }
 }
 
@@ -350,34 +354,13 @@ mod tests {
     /// Pins the byte layout that README.md documents for other languages.
     #[test]
     fn layouts_and_type_names_are_pinned() {
-        assert_eq!(
-            (
-                size_of::<DetectionListHeader>(),
-                align_of::<DetectionListHeader>()
-            ),
-            (24, 8)
-        );
-        assert_eq!(
-            (size_of::<WireDetection>(), align_of::<WireDetection>()),
-            (48, 8)
-        );
-        assert_eq!(
-            (size_of::<FrameHeader>(), align_of::<FrameHeader>()),
-            (32, 8)
-        );
-        assert_eq!(
-            (size_of::<TrackListHeader>(), align_of::<TrackListHeader>()),
-            (32, 8)
-        );
+        assert_eq!((size_of::<DetectionListHeader>(), align_of::<DetectionListHeader>()), (24, 8));
+        assert_eq!((size_of::<WireDetection>(), align_of::<WireDetection>()), (48, 8));
+        assert_eq!((size_of::<FrameHeader>(), align_of::<FrameHeader>()), (32, 8));
+        assert_eq!((size_of::<TrackListHeader>(), align_of::<TrackListHeader>()), (32, 8));
         assert_eq!((size_of::<WireTrack>(), align_of::<WireTrack>()), (72, 8));
-        assert_eq!(
-            (size_of::<LatencySummary>(), align_of::<LatencySummary>()),
-            (16, 4)
-        );
-        assert_eq!(
-            (size_of::<StatsSnapshot>(), align_of::<StatsSnapshot>()),
-            (88, 8)
-        );
+        assert_eq!((size_of::<LatencySummary>(), align_of::<LatencySummary>()), (16, 4));
+        assert_eq!((size_of::<StatsSnapshot>(), align_of::<StatsSnapshot>()), (176, 8));
         // SAFETY: type_name only returns a static string.
         let names = unsafe {
             [

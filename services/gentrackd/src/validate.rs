@@ -1,0 +1,232 @@
+//! Checks of what arrives on the wire. Nothing from a peer can crash the daemon: bad items are
+//! dropped and counted by kind, bad frames are set aside (the list is tracked without them), and
+//! frame-id anomalies follow a documented policy.
+//!
+//! Frame-id policy, per camera:
+//! - the next id (last + 1): normal;
+//! - a jump (> last + 1): accepted; the missing ids are counted as `frame_gap` (lists lost
+//!   between detector and daemon, or skipped by the detector);
+//! - a repeat (== last): the list is rejected (`duplicate_frame`);
+//! - going back (< last): a restarted detector. The tracker is reset and a new stream starts
+//!   (`stream_restart`), so ids and ages from the old stream do not leak into the new one.
+
+use gentrack::{Bbox, Detection};
+use gentrack_wire as wire;
+
+/// Rejection counters by kind; all since the daemon started.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Rejections {
+    /// Detections with a NaN or infinite coordinate or score.
+    pub non_finite: u64,
+    /// Detections with zero or negative width or height.
+    pub bad_size: u64,
+    /// Detections with a score outside [0, 1].
+    pub bad_score: u64,
+    /// Detections entirely outside the image (by more than their own size).
+    pub out_of_image: u64,
+    /// Detections beyond the maximum a list may carry.
+    pub too_many: u64,
+    /// Lists whose frame id repeats the previous one.
+    pub duplicate_frame: u64,
+    /// Times a frame id went back: a new stream.
+    pub stream_restart: u64,
+    /// Frame ids skipped by a jump.
+    pub frame_gap: u64,
+    /// Frames whose payload disagrees with their header (size, stride).
+    pub bad_frame: u64,
+    /// Frames with an unknown pixel format.
+    pub unknown_pixel_format: u64,
+}
+
+impl Rejections {
+    /// All detection-level rejections.
+    pub fn detections(&self) -> u64 {
+        self.non_finite + self.bad_size + self.bad_score + self.out_of_image + self.too_many
+    }
+
+    /// To the wire form.
+    pub fn to_wire(&self) -> wire::RejectionCounts {
+        wire::RejectionCounts {
+            non_finite: self.non_finite,
+            bad_size: self.bad_size,
+            bad_score: self.bad_score,
+            out_of_image: self.out_of_image,
+            too_many: self.too_many,
+            duplicate_frame: self.duplicate_frame,
+            stream_restart: self.stream_restart,
+            frame_gap: self.frame_gap,
+            bad_frame: self.bad_frame,
+            unknown_pixel_format: self.unknown_pixel_format,
+        }
+    }
+}
+
+/// Converts and checks one list's detections; rejected ones are counted in `r`.
+pub fn detections(
+    items: &[wire::WireDetection],
+    header: &wire::DetectionListHeader,
+    max: usize,
+    r: &mut Rejections,
+) -> Vec<Detection> {
+    let mut out = Vec::with_capacity(items.len().min(max));
+    let (iw, ih) = (header.image_width as f64, header.image_height as f64);
+    for (k, d) in items.iter().enumerate() {
+        if k >= max {
+            r.too_many += (items.len() - max) as u64;
+            break;
+        }
+        if ![d.x, d.y, d.w, d.h, d.score].iter().all(|v| v.is_finite()) {
+            r.non_finite += 1;
+        } else if d.w <= 0.0 || d.h <= 0.0 {
+            r.bad_size += 1;
+        } else if !(0.0..=1.0).contains(&d.score) {
+            r.bad_score += 1;
+        } else if iw > 0.0
+            && ih > 0.0
+            && (d.x + 2.0 * d.w < 0.0 || d.y + 2.0 * d.h < 0.0 || d.x - d.w > iw || d.y - d.h > ih)
+        {
+            r.out_of_image += 1;
+        } else {
+            out.push(Detection { bbox: Bbox::from_tlwh(d.x, d.y, d.w, d.h), score: d.score, class_id: d.class_id });
+        }
+    }
+    out
+}
+
+/// What to do with a list, by its frame id.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameOrder {
+    /// Track it.
+    Next,
+    /// Track it; `missing` ids were skipped.
+    Jump { missing: u64 },
+    /// Reject it: same id as the previous list.
+    Duplicate,
+    /// Reset the tracker, then track it: the id went back.
+    Restart,
+}
+
+/// Classifies `id` against the last accepted id (None before the first list).
+pub fn frame_order(last: Option<u64>, id: u64) -> FrameOrder {
+    match last {
+        None => FrameOrder::Next,
+        Some(l) if id == l + 1 => FrameOrder::Next,
+        Some(l) if id > l => FrameOrder::Jump { missing: id - l - 1 },
+        Some(l) if id == l => FrameOrder::Duplicate,
+        Some(_) => FrameOrder::Restart,
+    }
+}
+
+/// Why a frame was set aside.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameProblem {
+    /// Unknown pixel format number.
+    UnknownPixelFormat,
+    /// Zero size, a stride below a row, or a payload shorter than the header says.
+    BadSize,
+}
+
+/// Checks a frame header against its payload length.
+pub fn frame(h: &wire::FrameHeader, payload_len: usize) -> Result<wire::WirePixelFormat, FrameProblem> {
+    let fmt = wire::WirePixelFormat::from_u32(h.pixel_format).ok_or(FrameProblem::UnknownPixelFormat)?;
+    let bpp = fmt.to_core().bytes_per_pixel() as u64;
+    let (w, ht, stride) = (h.width as u64, h.height as u64, h.stride as u64);
+    if w == 0 || ht == 0 || stride < w * bpp || (payload_len as u64) < stride * (ht - 1) + w * bpp {
+        return Err(FrameProblem::BadSize);
+    }
+    Ok(fmt)
+}
+
+/// At most one log line per kind per interval, with the count since the last line.
+#[derive(Debug)]
+pub struct RateLimit {
+    interval: std::time::Duration,
+    last: std::collections::HashMap<&'static str, (std::time::Instant, u64)>,
+}
+
+impl RateLimit {
+    /// Limits to one line per `interval` per kind.
+    pub fn new(interval: std::time::Duration) -> Self {
+        RateLimit { interval, last: Default::default() }
+    }
+
+    /// Counts one event of `kind`; returns how many to report if a line is due now.
+    pub fn hit(&mut self, kind: &'static str, now: std::time::Instant) -> Option<u64> {
+        let e = self.last.entry(kind).or_insert((now - self.interval * 2, 0));
+        e.1 += 1;
+        if now.duration_since(e.0) >= self.interval {
+            let n = e.1;
+            *e = (now, 0);
+            Some(n)
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn d(x: f64, y: f64, w: f64, h: f64, s: f64) -> wire::WireDetection {
+        wire::WireDetection { x, y, w, h, score: s, class_id: 1, _pad: 0 }
+    }
+
+    #[test]
+    fn bad_detections_are_counted_by_kind() {
+        let hd = wire::DetectionListHeader { frame_id: 1, capture_ns: 0, image_width: 100, image_height: 100 };
+        let items = [
+            d(f64::NAN, 0.0, 1.0, 1.0, 0.5),
+            d(0.0, 0.0, 1.0, f64::INFINITY, 0.5),
+            d(0.0, 0.0, 0.0, 1.0, 0.5),
+            d(0.0, 0.0, 1.0, -2.0, 0.5),
+            d(0.0, 0.0, 1.0, 1.0, 1.5),
+            d(0.0, 0.0, 1.0, 1.0, -0.1),
+            d(5000.0, 0.0, 10.0, 10.0, 0.5),
+            d(10.0, 10.0, 10.0, 10.0, 0.5),
+            d(95.0, 95.0, 10.0, 10.0, 0.5),
+        ];
+        let mut r = Rejections::default();
+        let ok = detections(&items, &hd, 100, &mut r);
+        assert_eq!(ok.len(), 2);
+        assert_eq!((r.non_finite, r.bad_size, r.bad_score, r.out_of_image), (2, 2, 2, 1));
+        let mut r = Rejections::default();
+        assert_eq!(detections(&items[7..], &hd, 1, &mut r).len(), 1);
+        assert_eq!(r.too_many, 1);
+    }
+
+    #[test]
+    fn frame_order_policy() {
+        assert_eq!(frame_order(None, 7), FrameOrder::Next);
+        assert_eq!(frame_order(Some(7), 8), FrameOrder::Next);
+        assert_eq!(frame_order(Some(7), 10), FrameOrder::Jump { missing: 2 });
+        assert_eq!(frame_order(Some(7), 7), FrameOrder::Duplicate);
+        assert_eq!(frame_order(Some(7), 1), FrameOrder::Restart);
+    }
+
+    #[test]
+    fn frames_are_checked_against_their_header() {
+        let h = wire::FrameHeader { frame_id: 1, capture_ns: 0, width: 4, height: 2, stride: 12, pixel_format: 2 };
+        assert_eq!(frame(&h, 24), Ok(wire::WirePixelFormat::Rgb8));
+        assert_eq!(frame(&h, 23), Err(FrameProblem::BadSize));
+        assert_eq!(frame(&wire::FrameHeader { stride: 11, ..h }, 100), Err(FrameProblem::BadSize));
+        assert_eq!(frame(&wire::FrameHeader { width: 0, ..h }, 100), Err(FrameProblem::BadSize));
+        assert_eq!(frame(&wire::FrameHeader { pixel_format: 9, ..h }, 100), Err(FrameProblem::UnknownPixelFormat));
+        // Huge dimensions do not overflow.
+        assert_eq!(
+            frame(&wire::FrameHeader { width: u32::MAX, height: u32::MAX, stride: u32::MAX, ..h }, 100),
+            Err(FrameProblem::BadSize)
+        );
+    }
+
+    #[test]
+    fn rate_limit_reports_counts() {
+        let mut rl = RateLimit::new(std::time::Duration::from_secs(1));
+        let t = std::time::Instant::now();
+        assert_eq!(rl.hit("a", t), Some(1));
+        assert_eq!(rl.hit("a", t), None);
+        assert_eq!(rl.hit("a", t), None);
+        assert_eq!(rl.hit("a", t + std::time::Duration::from_secs(2)), Some(3));
+        assert_eq!(rl.hit("b", t), Some(1));
+    }
+}
