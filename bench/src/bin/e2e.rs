@@ -2,7 +2,10 @@
 //! over real iceoryx2 services, daemons booted in-process through `gentrackd::run_all`, each
 //! peer on its own thread with its own node.
 //!
-//! usage: e2e [--cameras N] [--frames] [--fps F] [--lists K] [--variant V]
+//! usage: e2e [--cameras N] [--frames] [--fps F] [--lists K] [--variant V] [--soak-every SECS]
+//!
+//! With --soak-every, a line with the process's resident memory and the number of iceoryx2
+//! files under /dev/shm is printed every SECS seconds while the run lasts (the soak test).
 //!
 //! The detections are the synthetic crowd scene (22 walking people). With --frames every list
 //! is preceded by a 1920x1080 RGB frame: 30 rendered frames are reused in turn, written into
@@ -90,6 +93,28 @@ fn main() {
             std::thread::spawn(move || tap(&prefix, &format!("cam{c}"), lists))
         })
         .collect();
+    let soak_every: Option<u64> = get("--soak-every").map(|v| v.parse().unwrap());
+    let shm_before = shm_files(&prefix);
+    let soak_done = Arc::new(AtomicBool::new(false));
+    let soak = soak_every.map(|secs| {
+        let (done, prefix) = (soak_done.clone(), prefix.clone());
+        std::thread::spawn(move || {
+            let t0 = Instant::now();
+            let mut next = secs;
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(200));
+                if t0.elapsed().as_secs() >= next {
+                    println!(
+                        "soak t={:>5}s rss={:>7} KiB shm_files={}",
+                        t0.elapsed().as_secs(),
+                        rss_kib(),
+                        shm_files(&prefix)
+                    );
+                    next += secs;
+                }
+            }
+        })
+    });
     let replays: Vec<_> = (0..cameras)
         .map(|c| {
             let (prefix, seq, frames) = (prefix.clone(), seq.clone(), frames.clone());
@@ -110,6 +135,11 @@ fn main() {
     }
     stop.store(true, Ordering::Relaxed);
     let sums = daemon.join().unwrap();
+    soak_done.store(true, Ordering::Relaxed);
+    if let Some(s) = soak {
+        s.join().unwrap();
+        println!("soak end: rss={} KiB; iceoryx2 files under /dev/shm with this run's prefix: before {shm_before}, after all ports closed {}", rss_kib(), shm_files(&prefix));
+    }
     let tracked: u64 = sums.iter().map(|s| s.frames).sum();
     let missing: u64 = sums.iter().map(|s| s.frames_missing).sum();
     let d99 = sums.iter().map(|s| s.end_to_end.p99_us).fold(0.0, f64::max);
@@ -211,4 +241,17 @@ fn tap(prefix: &str, camera: &str, lists: usize) -> (Histogram<u64>, usize, u64)
         }
     }
     (h, n, gaps)
+}
+
+/// Resident set size of this process in KiB.
+fn rss_kib() -> u64 {
+    let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
+    s.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0) * 4
+}
+
+/// Files under /dev/shm whose name starts with `prefix`.
+fn shm_files(prefix: &str) -> usize {
+    std::fs::read_dir("/dev/shm")
+        .map(|d| d.filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().starts_with(prefix)).count())
+        .unwrap_or(0)
 }

@@ -230,3 +230,42 @@ mod tests {
         assert_eq!(rl.hit("b", t), Some(1));
     }
 }
+
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn float() -> impl Strategy<Value = f64> {
+        prop_oneof![6 => -1e4f64..1e4, 1 => Just(f64::NAN), 1 => Just(f64::INFINITY), 1 => Just(f64::NEG_INFINITY), 1 => Just(1e308)]
+    }
+
+    proptest! {
+        /// Whatever a peer sends, validation neither panics nor lets a bad item through, and
+        /// every item is either accepted or counted.
+        #[test]
+        fn wire_validation_accounts_for_every_item(
+            items in prop::collection::vec((float(), float(), float(), float(), float(), any::<i32>()), 0..40),
+            max in 1usize..50, iw in 0u32..4000, ih in 0u32..4000,
+            fw in any::<u32>(), fh in any::<u32>(), stride in any::<u32>(), fmt in any::<u32>(), len in 0usize..100_000,
+            last in proptest::option::of(any::<u64>()), id in any::<u64>(),
+        ) {
+            let items: Vec<wire::WireDetection> = items.into_iter().map(|(x, y, w, h, score, class_id)| wire::WireDetection { x, y, w, h, score, class_id, _pad: 0 }).collect();
+            let hd = wire::DetectionListHeader { frame_id: 1, capture_ns: 0, image_width: iw, image_height: ih };
+            let mut r = Rejections::default();
+            let ok = detections(&items, &hd, max, &mut r);
+            prop_assert_eq!(ok.len() as u64 + r.detections(), items.len() as u64);
+            for d in &ok {
+                prop_assert!(d.bbox.is_valid() && (0.0..=1.0).contains(&d.score));
+            }
+            let _ = frame(&wire::FrameHeader { frame_id: 0, capture_ns: 0, width: fw, height: fh, stride, pixel_format: fmt }, len);
+            let _ = frame_order(last, id);
+        }
+
+        /// Arbitrary configuration text is refused or accepted, never a panic.
+        #[test]
+        fn config_parser_never_panics(t in "[\\[\\]a-z_=\"0-9. \n{},]{0,200}") {
+            let _ = crate::config::parse(&t, None);
+        }
+    }
+}

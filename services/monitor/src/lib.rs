@@ -1,0 +1,385 @@
+//! Livestock analytics over track lists, with no IO: per animal, time in each configured zone
+//! (polygons such as the feeding alley, cubicles, water trough), lying versus standing time
+//! from class ids, distance moved, and alerts (lying too long, no feeding visit for too long).
+//! The binary feeds it from `gentrack/<camera>/tracks` and writes JSON lines.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A named zone: a simple polygon in image pixels.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Zone {
+    /// Zone name, e.g. "feeding-alley".
+    pub name: String,
+    /// What the zone is for: `feeding` visits reset the no-feeding alert.
+    #[serde(default)]
+    pub kind: ZoneKind,
+    /// Vertices (x, y), at least three.
+    pub polygon: Vec<[f64; 2]>,
+}
+
+/// What a zone is for.
+#[derive(Debug, Clone, Copy, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ZoneKind {
+    Feeding,
+    Cubicle,
+    Water,
+    #[default]
+    Other,
+}
+
+/// Monitor settings (the `[monitor]` part of the configuration file).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    /// Class id that means lying; every other class counts as standing.
+    #[serde(default = "default_lying")]
+    pub lying_class: i32,
+    /// Alert when an animal has been lying this long without a break (minutes).
+    #[serde(default = "default_lying_minutes")]
+    pub max_lying_minutes: f64,
+    /// Alert when an animal has not visited a feeding zone for this long (hours).
+    #[serde(default = "default_feeding_hours")]
+    pub max_hours_without_feeding: f64,
+    /// An animal unseen this long is considered gone and its record is closed (seconds).
+    #[serde(default = "default_gone")]
+    pub gone_after_s: f64,
+    /// Zones.
+    #[serde(default)]
+    pub zones: Vec<Zone>,
+}
+
+fn default_lying() -> i32 {
+    2
+}
+fn default_lying_minutes() -> f64 {
+    90.0
+}
+fn default_feeding_hours() -> f64 {
+    6.0
+}
+fn default_gone() -> f64 {
+    60.0
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            lying_class: default_lying(),
+            max_lying_minutes: default_lying_minutes(),
+            max_hours_without_feeding: default_feeding_hours(),
+            gone_after_s: default_gone(),
+            zones: Vec::new(),
+        }
+    }
+}
+
+impl Settings {
+    /// Checks values; the error names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.max_lying_minutes > 0.0) {
+            return Err("max_lying_minutes must be > 0".into());
+        }
+        if !(self.max_hours_without_feeding > 0.0) {
+            return Err("max_hours_without_feeding must be > 0".into());
+        }
+        if !(self.gone_after_s > 0.0) {
+            return Err("gone_after_s must be > 0".into());
+        }
+        for z in &self.zones {
+            if z.polygon.len() < 3 {
+                return Err(format!("zone '{}': a polygon needs at least 3 points", z.name));
+            }
+            if z.polygon.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(format!("zone '{}': coordinates must be finite", z.name));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// True when (x, y) lies inside the polygon (even-odd rule).
+pub fn inside(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
+    let mut c = false;
+    let n = poly.len();
+    for i in 0..n {
+        let [xi, yi] = poly[i];
+        let [xj, yj] = poly[(i + n - 1) % n];
+        if (yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi {
+            c = !c;
+        }
+    }
+    c
+}
+
+/// One observed animal in a track list: id, box centre (x, y) and class id.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sighting {
+    pub id: u64,
+    pub x: f64,
+    pub y: f64,
+    pub class_id: i32,
+}
+
+/// Everything known about one animal.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Animal {
+    pub id: u64,
+    pub first_seen_s: f64,
+    pub last_seen_s: f64,
+    pub lying_s: f64,
+    pub standing_s: f64,
+    pub distance_px: f64,
+    pub zone_s: BTreeMap<String, f64>,
+    pub feeding_visits: u32,
+    #[serde(skip)]
+    lying_since: Option<f64>,
+    #[serde(skip)]
+    last_feeding_s: f64,
+    #[serde(skip)]
+    last_pos: (f64, f64),
+    #[serde(skip)]
+    zones_now: Vec<bool>,
+    #[serde(skip)]
+    lying_alerted: bool,
+    #[serde(skip)]
+    feeding_alerted: bool,
+}
+
+/// Something worth a line of output.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum Event {
+    /// An animal appeared.
+    Arrived { t_s: f64, id: u64 },
+    /// An animal entered a zone.
+    EnteredZone { t_s: f64, id: u64, zone: String },
+    /// An animal left a zone.
+    LeftZone { t_s: f64, id: u64, zone: String, stayed_s: f64 },
+    /// Lying longer than allowed.
+    LyingTooLong { t_s: f64, id: u64, lying_min: f64 },
+    /// No feeding visit for longer than allowed.
+    NoFeeding { t_s: f64, id: u64, hours: f64 },
+    /// Unseen long enough to be considered gone; its final record.
+    Gone { t_s: f64, animal: Box<Animal> },
+}
+
+/// The herd at a moment.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct HerdSummary {
+    pub t_s: f64,
+    pub animals: usize,
+    pub lying_now: usize,
+    pub zone_occupancy: BTreeMap<String, usize>,
+    pub per_animal: Vec<Animal>,
+}
+
+/// The monitor's state.
+#[derive(Debug, Clone)]
+pub struct Monitor {
+    settings: Settings,
+    animals: BTreeMap<u64, Animal>,
+    last_t: Option<f64>,
+    zone_entered: BTreeMap<(u64, usize), f64>,
+}
+
+impl Monitor {
+    /// A monitor with validated settings.
+    pub fn new(settings: Settings) -> Result<Self, String> {
+        settings.validate()?;
+        Ok(Monitor { settings, animals: BTreeMap::new(), last_t: None, zone_entered: BTreeMap::new() })
+    }
+
+    /// Takes one track list observed at time `t_s` (seconds, any monotonic origin). Time
+    /// between lists is credited to each animal seen in the new list, by its state then.
+    pub fn update(&mut self, t_s: f64, seen: &[Sighting]) -> Vec<Event> {
+        let mut ev = Vec::new();
+        let dt = self.last_t.map(|l| (t_s - l).clamp(0.0, 5.0)).unwrap_or(0.0);
+        self.last_t = Some(t_s);
+        let s = &self.settings;
+        for o in seen {
+            let new = !self.animals.contains_key(&o.id);
+            let a = self.animals.entry(o.id).or_insert_with(|| Animal {
+                id: o.id,
+                first_seen_s: t_s,
+                last_seen_s: t_s,
+                last_feeding_s: t_s,
+                last_pos: (o.x, o.y),
+                zones_now: vec![false; s.zones.len()],
+                ..Default::default()
+            });
+            if new {
+                ev.push(Event::Arrived { t_s, id: o.id });
+            } else {
+                let step = dt.min(t_s - a.last_seen_s);
+                if o.class_id == s.lying_class {
+                    a.lying_s += step;
+                } else {
+                    a.standing_s += step;
+                }
+                for (k, z) in s.zones.iter().enumerate() {
+                    if a.zones_now[k] {
+                        *a.zone_s.entry(z.name.clone()).or_insert(0.0) += step;
+                    }
+                }
+                a.distance_px += ((o.x - a.last_pos.0).powi(2) + (o.y - a.last_pos.1).powi(2)).sqrt();
+            }
+            a.last_seen_s = t_s;
+            a.last_pos = (o.x, o.y);
+            // Lying streaks.
+            if o.class_id == s.lying_class {
+                let since = *a.lying_since.get_or_insert(t_s);
+                let mins = (t_s - since) / 60.0;
+                if mins > s.max_lying_minutes && !a.lying_alerted {
+                    a.lying_alerted = true;
+                    ev.push(Event::LyingTooLong { t_s, id: o.id, lying_min: mins });
+                }
+            } else {
+                a.lying_since = None;
+                a.lying_alerted = false;
+            }
+            // Zones.
+            for (k, z) in s.zones.iter().enumerate() {
+                let now = inside(&z.polygon, o.x, o.y);
+                if now && !a.zones_now[k] {
+                    self.zone_entered.insert((o.id, k), t_s);
+                    ev.push(Event::EnteredZone { t_s, id: o.id, zone: z.name.clone() });
+                    if z.kind == ZoneKind::Feeding {
+                        a.feeding_visits += 1;
+                    }
+                } else if !now && a.zones_now[k] {
+                    let since = self.zone_entered.remove(&(o.id, k)).unwrap_or(t_s);
+                    ev.push(Event::LeftZone { t_s, id: o.id, zone: z.name.clone(), stayed_s: t_s - since });
+                }
+                if now && z.kind == ZoneKind::Feeding {
+                    a.last_feeding_s = t_s;
+                    a.feeding_alerted = false;
+                }
+                a.zones_now[k] = now;
+            }
+            let hours = (t_s - a.last_feeding_s) / 3600.0;
+            if hours > s.max_hours_without_feeding && !a.feeding_alerted {
+                a.feeding_alerted = true;
+                ev.push(Event::NoFeeding { t_s, id: o.id, hours });
+            }
+        }
+        let gone: Vec<u64> =
+            self.animals.values().filter(|a| t_s - a.last_seen_s > s.gone_after_s).map(|a| a.id).collect();
+        for id in gone {
+            if let Some(a) = self.animals.remove(&id) {
+                self.zone_entered.retain(|(i, _), _| *i != id);
+                ev.push(Event::Gone { t_s, animal: Box::new(a) });
+            }
+        }
+        ev
+    }
+
+    /// The herd now.
+    pub fn summary(&self, t_s: f64) -> HerdSummary {
+        let mut occ = BTreeMap::new();
+        for z in &self.settings.zones {
+            occ.insert(z.name.clone(), 0);
+        }
+        let mut lying = 0;
+        for a in self.animals.values() {
+            if a.lying_since.is_some() {
+                lying += 1;
+            }
+            for (k, z) in self.settings.zones.iter().enumerate() {
+                if a.zones_now.get(k).copied().unwrap_or(false) {
+                    *occ.get_mut(&z.name).expect("zone listed") += 1;
+                }
+            }
+        }
+        HerdSummary {
+            t_s,
+            animals: self.animals.len(),
+            lying_now: lying,
+            zone_occupancy: occ,
+            per_animal: self.animals.values().cloned().collect(),
+        }
+    }
+
+    /// The record of animal `id`, if it is being followed.
+    pub fn animal(&self, id: u64) -> Option<&Animal> {
+        self.animals.get(&id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> Settings {
+        Settings {
+            max_lying_minutes: 0.5,
+            max_hours_without_feeding: 0.01,
+            zones: vec![
+                Zone {
+                    name: "feed".into(),
+                    kind: ZoneKind::Feeding,
+                    polygon: vec![[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [0.0, 100.0]],
+                },
+                Zone {
+                    name: "water".into(),
+                    kind: ZoneKind::Water,
+                    polygon: vec![[200.0, 0.0], [300.0, 0.0], [250.0, 100.0]],
+                },
+            ],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn point_in_polygon() {
+        let sq = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        assert!(inside(&sq, 5.0, 5.0));
+        assert!(!inside(&sq, 15.0, 5.0));
+        let tri = [[200.0, 0.0], [300.0, 0.0], [250.0, 100.0]];
+        assert!(inside(&tri, 250.0, 50.0));
+        assert!(!inside(&tri, 210.0, 90.0));
+    }
+
+    #[test]
+    fn accounts_time_zones_distance_and_alerts() {
+        let mut m = Monitor::new(settings()).unwrap();
+        let mut events = Vec::new();
+        // 60 s at 1 Hz: standing in the feeding zone, then walking 100 px to x = 150 (leaving
+        // the zone at x = 100), then lying outside every zone from t = 21. Time between lists
+        // counts for the state shown in the later list; zone time for the zone of the earlier.
+        for t in 0..=60 {
+            let (x, class) = match t {
+                0..=10 => (50.0, 1),
+                11..=20 => (50.0 + 10.0 * (t - 10) as f64, 1),
+                _ => (150.0, 2),
+            };
+            events.extend(m.update(t as f64, &[Sighting { id: 7, x, y: 50.0, class_id: class }]));
+        }
+        let a = m.animal(7).unwrap();
+        assert!((a.standing_s - 20.0).abs() < 1e-9, "{}", a.standing_s);
+        assert!((a.lying_s - 40.0).abs() < 1e-9, "{}", a.lying_s);
+        assert!((a.zone_s["feed"] - 15.0).abs() < 1e-9, "{:?}", a.zone_s);
+        assert!((a.distance_px - 100.0).abs() < 1e-9);
+        assert_eq!(a.feeding_visits, 1);
+        assert!(events.iter().any(|e| matches!(e, Event::LeftZone { zone, .. } if zone == "feed")));
+        assert!(events.iter().any(|e| matches!(e, Event::LyingTooLong { id: 7, .. })));
+        assert!(events.iter().any(|e| matches!(e, Event::NoFeeding { id: 7, .. })));
+        let s = m.summary(60.0);
+        assert_eq!((s.animals, s.lying_now), (1, 1));
+        // Unseen for longer than gone_after_s: the record closes.
+        let ev = m.update(200.0, &[]);
+        assert!(matches!(&ev[0], Event::Gone { animal, .. } if animal.id == 7));
+        assert_eq!(m.summary(200.0).animals, 0);
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let mut s = settings();
+        s.zones[0].polygon.truncate(2);
+        assert!(Monitor::new(s).unwrap_err().contains("at least 3"));
+        let s = Settings { max_lying_minutes: 0.0, ..settings() };
+        assert!(Monitor::new(s).is_err());
+    }
+}
