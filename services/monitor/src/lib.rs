@@ -79,14 +79,15 @@ impl Default for Settings {
 impl Settings {
     /// Checks values; the error names the field.
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.max_lying_minutes > 0.0) {
-            return Err("max_lying_minutes must be > 0".into());
-        }
-        if !(self.max_hours_without_feeding > 0.0) {
-            return Err("max_hours_without_feeding must be > 0".into());
-        }
-        if !(self.gone_after_s > 0.0) {
-            return Err("gone_after_s must be > 0".into());
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        for (name, v) in [
+            ("max_lying_minutes", self.max_lying_minutes),
+            ("max_hours_without_feeding", self.max_hours_without_feeding),
+            ("gone_after_s", self.gone_after_s),
+        ] {
+            if !positive(v) {
+                return Err(format!("{name} must be a finite value > 0"));
+            }
         }
         for z in &self.zones {
             if z.polygon.len() < 3 {
