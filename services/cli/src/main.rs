@@ -1,5 +1,6 @@
 //! `gentrack`: run the tracker on MOTChallenge files, score results, make synthetic scenes.
 
+mod dash;
 mod demo;
 mod eval;
 mod files;
@@ -31,6 +32,10 @@ enum Cmd {
     Tap(ipc::TapArgs),
     /// Print a camera's live statistics.
     Stats(ipc::StatsArgs),
+    /// Live latency view of cameras (and a Prometheus endpoint on loopback).
+    Dashboard(dash::DashArgs),
+    /// Plot the daemon's HdrHistogram log as an SVG latency distribution.
+    Plot(dash::PlotArgs),
     /// Generate a synthetic sequence with ground truth and noisy detections.
     Sim(sim::Args),
 }
@@ -49,6 +54,8 @@ fn main() -> ExitCode {
         Cmd::Replay(a) => ipc::replay(a),
         Cmd::Tap(a) => ipc::tap(a),
         Cmd::Stats(a) => ipc::stats(a),
+        Cmd::Dashboard(a) => dash::dashboard(a),
+        Cmd::Plot(a) => dash::plot(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

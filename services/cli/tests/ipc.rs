@@ -89,6 +89,7 @@ fn replay_daemon_tap_equals_offline_tracking() {
         .success());
     let mut cfg = DaemonConfig::new("cam0");
     cfg.iox_prefix = p.clone();
+    cfg.histogram_log = Some(d.join("e2e.hlog"));
     let daemon = Daemon::start(cfg);
     let tap = spawn_tap(&p, "cam0", &d.join("tap.txt"), n, Some(&d.join("lat.json")));
     let replay = bin()
@@ -111,7 +112,36 @@ fn replay_daemon_tap_equals_offline_tracking() {
     );
     let lat: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("lat.json")).unwrap()).unwrap();
     assert_eq!(lat["count"], n);
+    assert_eq!(lat["missed"], 0);
     assert!(lat["e2e_us"]["p50"].as_f64().unwrap() > 0.0);
+    // The daemon's HdrHistogram log turns into a latency plot.
+    let svg = d.join("e2e.svg");
+    assert!(bin().arg("plot").arg("--hlog").arg(d.join("e2e.hlog")).arg("--out").arg(&svg).status().unwrap().success());
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.contains("<polyline") && text.contains(&format!("{n} samples")), "{text}");
+}
+
+#[test]
+fn dashboard_shows_live_stats() {
+    let p = prefix("dash");
+    let mut cfg = DaemonConfig::new("dcam");
+    cfg.iox_prefix = p.clone();
+    cfg.stats_interval = Duration::from_millis(100);
+    let daemon = Daemon::start(cfg);
+    let dash = bin()
+        .args(["dashboard", "--camera", "dcam", "--iox-prefix", &p, "--plain", "--duration", "3"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let replay = bin()
+        .args(["replay", "--sim", "crowd", "--sim-frames", "60", "--camera", "dcam", "--iox-prefix", &p, "--fps", "60"])
+        .spawn()
+        .unwrap();
+    assert!(wait(replay, Duration::from_secs(60)).success());
+    let out = dash.wait_with_output().unwrap();
+    daemon.stop();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("e2e p50") && text.lines().any(|l| l.starts_with("dcam") && l.contains(" 60 ")), "{text}");
 }
 
 #[test]
