@@ -20,7 +20,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Run the embedded default: a synthetic barn, tracked with appearance, scored.
+    /// Run the whole service on an embedded default: daemon, barn detector, monitor, dashboard.
     Demo(demo::Args),
     /// Track a detection file and write MOTChallenge results.
     Track(track::Args),

@@ -158,7 +158,15 @@ fn bad_parameters_are_refused() {
 }
 
 #[test]
-fn demo_runs_on_the_embedded_default() {
-    let out = ok(bin().args(["demo", "--frames", "30"]).output().unwrap());
-    assert!(out.contains("HOTA"), "{out}");
+fn demo_runs_the_whole_service_on_the_embedded_default() {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_gentrack"));
+    if !me.with_file_name("gentrackd").is_file() || !me.with_file_name("gentrack-monitor").is_file() {
+        eprintln!("skipping: gentrackd and gentrack-monitor are not built beside gentrack (cargo build --release)");
+        return;
+    }
+    let d = tmpdir("demo");
+    let out = ok(bin().args(["demo", "--frames", "60", "--fps", "30", "--out"]).arg(&d).output().unwrap());
+    assert!(out.contains("final over 60 frames: HOTA"), "{out}");
+    assert!(std::fs::read_to_string(d.join("monitor.jsonl")).unwrap().contains("herd_summary"));
+    assert!(!std::fs::read_to_string(d.join("tracks.txt")).unwrap().is_empty());
 }

@@ -90,6 +90,7 @@ fn run(a: Args) -> Result<()> {
                 let mut v = serde_json::to_value(monitor.summary(t))?;
                 v["event"] = "herd_summary".into();
                 writeln!(out, "{v}")?;
+                out.flush()?;
                 next_summary = Some(due + a.summary_every);
             }
             count += 1;

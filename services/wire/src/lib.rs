@@ -392,3 +392,15 @@ mod tests {
         assert!(b >= a && a > 0);
     }
 }
+
+#[cfg(test)]
+mod deploy_config {
+    /// deploy/iceoryx2.toml must stay a valid iceoryx2 0.10 configuration with our prefix.
+    #[test]
+    fn deploy_iceoryx2_toml_is_valid() {
+        use iceoryx2::prelude::*;
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/iceoryx2.toml");
+        let c = Config::from_file(&FilePath::new(path.as_bytes()).unwrap()).expect("deploy/iceoryx2.toml parses");
+        assert_eq!(c.global.prefix.as_bytes(), b"gentrack_");
+    }
+}
