@@ -189,7 +189,9 @@ pub struct Params {
     /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
     pub nei_expand: f64,
     /// sigma_s: step of the neighbour adjustment (eq. 31), applied every weak frame, so it
-    /// compounds: 0.05 pulled occluded pedestrians onto their neighbours; 0.01 helps on TUD.
+    /// compounds: 0.05 pulled occluded pedestrians onto their neighbours (MOT17-09 HOTA -6);
+    /// 0.01 helped TUD but cost 0.3 combined MOT17 HOTA; 0.005 keeps most of the TUD gain and
+    /// MOT17 level with Strengthen.
     pub sigma_s: f64,
     /// HoG grid: cells across and down a box, and orientation bins.
     pub hog_cells: (usize, usize),
@@ -252,7 +254,7 @@ impl Params {
             border_age_step: 2,
             report_weak_frames: 5,
             nei_expand: 2.0,
-            sigma_s: 0.01,
+            sigma_s: 0.005,
             hog_cells: (4, 8),
             hog_bins: 9,
             hog_samples: 2,
