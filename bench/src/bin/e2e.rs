@@ -2,7 +2,7 @@
 //! over real iceoryx2 services, daemons booted in-process through `gentrackd::run_all`, each
 //! peer on its own thread with its own node.
 //!
-//! usage: e2e [--cameras N] [--frames] [--fps F] [--lists K] [--variant V] [--soak-every SECS]
+//! usage: e2e [--cameras N] [--frames] [--fps F] [--lists K] [--variant V] [--spin-us US] [--soak-every SECS]
 //!
 //! With --soak-every, a line with the process's resident memory and the number of iceoryx2
 //! files under /dev/shm is printed every SECS seconds while the run lasts (the soak test).
@@ -41,6 +41,7 @@ fn main() {
     let with_frames = args.iter().any(|a| a == "--frames");
     let fps: f64 = get("--fps").map(|v| v.parse().unwrap()).unwrap_or(30.0);
     let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
+    let spin_us: u64 = get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(1000);
     let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
     let prefix = format!("gte2e{}_", std::process::id());
 
@@ -79,6 +80,7 @@ fn main() {
             d.variant = variant;
             d.params = Params::for_variant(variant);
             d.frame_wait = if with_frames { Duration::from_millis(50) } else { Duration::ZERO };
+            d.spin = Duration::from_micros(spin_us);
             d
         })
         .collect();

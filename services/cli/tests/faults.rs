@@ -257,3 +257,51 @@ fn a_killed_daemon_restarts_and_peers_reconnect() {
     assert!(Command::new("kill").args(["-TERM", &d2.id().to_string()]).status().unwrap().success());
     assert!(wait(d2, Duration::from_secs(20)).success());
 }
+
+/// Regression (found by the soak run): frames that arrive well ahead of their detection lists
+/// used to exhaust the subscriber's borrowed samples, and the receive error stopped the daemon.
+#[test]
+fn frames_far_ahead_of_their_lists_do_not_stop_the_daemon() {
+    let p = prefix("borrow");
+    let mut cfg = DaemonConfig::new("b");
+    cfg.iox_prefix = p.clone();
+    cfg.frame_wait = Duration::from_millis(50);
+    let (stop, daemon) = start(cfg);
+    let node = NodeBuilder::new().config(&wire::config(&p).unwrap()).create::<ipc::Service>().unwrap();
+    let svc = wire::Services::open(&node, "b").unwrap();
+    let fp = svc.frames.publisher_builder().initial_max_slice_len(64 * 64).max_loaned_samples(4).create().unwrap();
+    let fnote = svc.frames_event.notifier_builder().create().unwrap();
+    let dp = svc.detections.publisher_builder().initial_max_slice_len(4).create().unwrap();
+    let dn = svc.detections_event.notifier_builder().create().unwrap();
+    until("daemon", Duration::from_secs(20), || svc.frames.dynamic_config().number_of_subscribers() > 0);
+    for id in 1..=40u64 {
+        let mut s = fp.loan_slice_uninit(64 * 64).unwrap();
+        *s.user_header_mut() = wire::FrameHeader {
+            frame_id: id,
+            capture_ns: wire::monotonic_ns(),
+            width: 64,
+            height: 64,
+            stride: 64,
+            pixel_format: 1,
+        };
+        s.write_from_fn(|i| (i % 200) as u8).send().unwrap();
+        fnote.notify().unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    for id in 1..=40u64 {
+        let mut s = dp.loan_slice_uninit(1).unwrap();
+        *s.user_header_mut() = wire::DetectionListHeader {
+            frame_id: id,
+            capture_ns: wire::monotonic_ns(),
+            image_width: 64,
+            image_height: 64,
+        };
+        s.write_from_slice(&[det(10.0, 10.0, 8.0, 16.0, 0.9)]).send().unwrap();
+        dn.notify().unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(600));
+    stop.store(true, Ordering::Relaxed);
+    let sum = daemon.join().unwrap();
+    assert_eq!(sum.frames, 40, "{sum:?}");
+    assert!(sum.frames_evicted > 0, "{sum:?}");
+}

@@ -44,6 +44,7 @@ class DetectorPublisher:
             .payload_alignment(iox2.Alignment.new(FRAME_ALIGNMENT))
             .enable_safe_overflow(True)
             .subscriber_max_buffer_size(FRAME_BUFFER)
+            .subscriber_max_borrowed_samples(FRAME_BUFFER + 2)
             .history_size(0)
             .max_publishers(4)
             .max_subscribers(8)

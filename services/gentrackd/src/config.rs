@@ -29,6 +29,7 @@ struct RawCamera {
     frames: Option<bool>,
     frame_wait_ms: Option<u64>,
     max_detections: Option<usize>,
+    spin_us: Option<u64>,
     #[serde(default)]
     params: BTreeMap<String, toml::Value>,
 }
@@ -80,6 +81,12 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
             return Err(at(format!("frame_wait_ms = {wait} is above 10000")));
         }
         d.frame_wait = Duration::from_millis(wait);
+        if let Some(us) = c.spin_us {
+            if us > 20_000 {
+                return Err(at(format!("spin_us = {us} is above 20000")));
+            }
+            d.spin = Duration::from_micros(us);
+        }
         d.max_detections = c.max_detections.unwrap_or(gentrack_wire::MAX_DETECTIONS);
         if d.max_detections == 0 || d.max_detections > gentrack_wire::MAX_DETECTIONS {
             return Err(at(format!(

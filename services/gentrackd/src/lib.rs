@@ -39,6 +39,10 @@ pub struct DaemonConfig {
     pub stats_interval: Duration,
     /// Most detections a list may carry; the rest are rejected and counted.
     pub max_detections: usize,
+    /// While lists arrive at a steady rate, poll for the next one from this long before it is
+    /// due (and at most twice this long) instead of sleeping: sleeping and being woken costs
+    /// about 100 us here. Zero turns polling off.
+    pub spin: Duration,
     /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
     pub histogram_log: Option<std::path::PathBuf>,
 }
@@ -57,6 +61,7 @@ impl DaemonConfig {
             stats_interval: Duration::from_secs(1),
             histogram_log: None,
             max_detections: wire::MAX_DETECTIONS,
+            spin: Duration::from_micros(1000),
         }
     }
 }
@@ -76,6 +81,8 @@ pub struct RunSummary {
     pub rejections: validate::Rejections,
     /// Dead peer nodes whose resources were cleaned up.
     pub dead_nodes_cleaned: u64,
+    /// Frames set aside unused because newer ones arrived before their detection lists.
+    pub frames_evicted: u64,
     /// Capture-to-publish latency over the whole run.
     pub end_to_end: LatencyTotals,
 }
@@ -165,6 +172,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     let mut limit = validate::RateLimit::new(Duration::from_secs(1));
     let mut last_frame_id: Option<u64> = None;
     let mut detector_seen = false;
+    let (mut last_arrival, mut period): (Option<Instant>, Option<Duration>) = (None, None);
     let mut sequence = 0u64;
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
 
@@ -272,11 +280,26 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         if stop {
             break;
         }
-        let timeout = pending
+        // While lists flow at a steady rate, sleep until shortly before the next one is due and
+        // poll for it from there: waking a sleeping thread costs this machine about 100 us,
+        // more than the tracker's step. Idle (nothing for a second) the daemon only sleeps.
+        let now = Instant::now();
+        let spin_from = match (last_arrival, period) {
+            (Some(last), Some(per))
+                if !cfg.spin.is_zero() && pending.is_empty() && now.duration_since(last) < Duration::from_secs(1) =>
+            {
+                Some(last + per.saturating_sub(cfg.spin))
+            }
+            _ => None,
+        };
+        let mut timeout = pending
             .front()
             .map(|p| cfg.frame_wait.saturating_sub(p.received.elapsed()))
             .unwrap_or(Duration::from_millis(200))
             .max(Duration::from_micros(100));
+        if let Some(at) = spin_from {
+            timeout = timeout.min(at.saturating_duration_since(now)).max(Duration::from_micros(1));
+        }
         let mut tick = false;
         let r = waitset
             .wait_and_process_once_with_timeout(
@@ -293,12 +316,42 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                 timeout,
             )
             .context("waitset")?;
+        if let Some(at) = spin_from {
+            if Instant::now() >= at {
+                let give_up = at + 2 * cfg.spin;
+                while !det_sub.has_samples().unwrap_or(true)
+                    && Instant::now() < give_up
+                    && !shutdown.load(Ordering::Relaxed)
+                {
+                    std::hint::spin_loop();
+                }
+                let _ = det_listener.try_wait(|_| {});
+                let _ = frame_listener.try_wait(|_| {});
+            }
+        }
         // Drain the small topic before the big one.
-        while let Some(s) = det_sub.receive().context("receiving detections")? {
+        loop {
+            let s = match det_sub.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) => break,
+                Err(e) => {
+                    if let Some(n) = limit.hit("receive_detections", Instant::now()) {
+                        tracing::warn!(camera = %cfg.camera, error = ?e, events = n, "receiving detections failed");
+                    }
+                    break;
+                }
+            };
             let header = *s.user_header();
             let now = Instant::now();
             lat.ingest.record(wire::monotonic_ns().saturating_sub(header.capture_ns).max(1)).ok();
             detector_seen = true;
+            if let Some(last) = last_arrival {
+                let gap = now.duration_since(last);
+                if gap < Duration::from_millis(500) {
+                    period = Some(period.map_or(gap, |p| (p * 7 + gap) / 8));
+                }
+            }
+            last_arrival = Some(now);
             let restart = match validate::frame_order(last_frame_id, header.frame_id) {
                 validate::FrameOrder::Next => false,
                 validate::FrameOrder::Jump { missing } => {
@@ -334,12 +387,28 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             }
             pending.push_back(Pending { header, detections, received: now, restart });
         }
-        while let Some(f) = frame_sub.receive().context("receiving frames")? {
+        loop {
+            // Hold fewer frames than the subscriber may borrow, so receiving never fails for it.
+            while frames.len() >= wire::FRAME_BORROWS - 1 {
+                frames.pop_front();
+                sum.frames_evicted += 1;
+            }
+            let f = match frame_sub.receive() {
+                Ok(Some(f)) => f,
+                Ok(None) => break,
+                Err(e) => {
+                    if let Some(n) = limit.hit("receive_frames", Instant::now()) {
+                        tracing::warn!(camera = %cfg.camera, error = ?e, events = n, "receiving frames failed");
+                    }
+                    break;
+                }
+            };
             match validate::frame(f.user_header(), f.payload().len()) {
                 Ok(_) => {
                     frames.push_back(f);
                     if frames.len() > wire::FRAME_BUFFER {
                         frames.pop_front();
+                        sum.frames_evicted += 1;
                     }
                 }
                 Err(problem) => {
@@ -385,18 +454,23 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
 }
 
 /// Serves every camera on its own thread until `shutdown` is set or a termination signal
-/// arrives; a failing camera stops the others too.
+/// arrives. A camera whose service fails (its iceoryx2 resources vanished, say) is logged and
+/// started again after a second; the other cameras go on. Returns each camera's totals of its
+/// last run.
 pub fn run_all(cfgs: &[DaemonConfig], shutdown: &AtomicBool) -> Result<Vec<RunSummary>> {
     std::thread::scope(|s| {
         let handles: Vec<_> = cfgs
             .iter()
             .map(|c| {
-                s.spawn(move || {
-                    let r = run(c, shutdown);
-                    if r.is_err() {
-                        shutdown.store(true, Ordering::Relaxed);
+                s.spawn(move || loop {
+                    match run(c, shutdown) {
+                        Ok(sum) => return Ok(sum),
+                        Err(e) if !shutdown.load(Ordering::Relaxed) => {
+                            tracing::error!(camera = %c.camera, "camera failed, restarting in 1 s: {e:#}");
+                            std::thread::sleep(Duration::from_secs(1));
+                        }
+                        Err(e) => return Err(e.context(format!("camera {}", c.camera))),
                     }
-                    r.with_context(|| format!("camera {}", c.camera))
                 })
             })
             .collect();

@@ -27,6 +27,9 @@ struct Args {
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
+    /// Poll for the next list from this many microseconds before it is due (0: always sleep).
+    #[arg(long, default_value_t = 1000)]
+    spin_us: u64,
     /// Serve the cameras of this TOML file (see deploy/gentrackd.toml); other flags but
     /// --iox-prefix are then ignored.
     #[arg(long)]
@@ -63,6 +66,7 @@ fn main() -> ExitCode {
             cfg.threads = a.threads;
             cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
             cfg.histogram_log = a.histogram_log.clone();
+            cfg.spin = Duration::from_micros(a.spin_us.min(20_000));
             vec![cfg]
         }
     };

@@ -204,6 +204,9 @@ pub const FRAME_ALIGNMENT: usize = 64;
 pub const DETECTION_BUFFER: usize = 256;
 /// Queue depth of the frame subscriber.
 pub const FRAME_BUFFER: usize = 8;
+/// Frames a subscriber may hold at once: the daemon keeps a few while their detection lists
+/// are on the way, so the iceoryx2 default of 2 is too few.
+pub const FRAME_BORROWS: usize = FRAME_BUFFER + 2;
 /// Queue depth of a track-list subscriber.
 pub const TRACK_BUFFER: usize = 256;
 
@@ -271,6 +274,7 @@ impl Services {
                 .payload_alignment(Alignment::new(FRAME_ALIGNMENT).expect("power of two"))
                 .enable_safe_overflow(true)
                 .subscriber_max_buffer_size(FRAME_BUFFER)
+                .subscriber_max_borrowed_samples(FRAME_BORROWS)
                 .history_size(0)
                 .max_publishers(4)
                 .max_subscribers(8)
