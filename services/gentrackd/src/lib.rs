@@ -40,8 +40,8 @@ pub struct DaemonConfig {
     /// Most detections a list may carry; the rest are rejected and counted.
     pub max_detections: usize,
     /// While lists arrive at a steady rate, poll for the next one from this long before it is
-    /// due (and at most twice this long) instead of sleeping: sleeping and being woken costs
-    /// about 100 us here. Zero turns polling off.
+    /// due (and at most twice this long) instead of sleeping. Off (zero) by default: on this
+    /// 2-core machine polling took CPU from the detector and raised p99 (bench/README.md).
     pub spin: Duration,
     /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
     pub histogram_log: Option<std::path::PathBuf>,
@@ -61,7 +61,7 @@ impl DaemonConfig {
             stats_interval: Duration::from_secs(1),
             histogram_log: None,
             max_detections: wire::MAX_DETECTIONS,
-            spin: Duration::from_micros(1000),
+            spin: Duration::ZERO,
         }
     }
 }
