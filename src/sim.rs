@@ -283,6 +283,24 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
     Sequence { width, height, fps, frames: out, seed }
 }
 
+impl Sequence {
+    /// The ground truth as MOT rows (consider flag 1, class and visibility from the scene).
+    pub fn gt_rows(&self) -> Vec<crate::mot::Row> {
+        let mut rows = Vec::new();
+        for (k, f) in self.frames.iter().enumerate() {
+            rows.extend(f.gt.iter().map(|g| crate::mot::Row {
+                frame: k as u64 + 1,
+                id: g.id as i64,
+                tlwh: g.bbox.to_tlwh(),
+                conf: 1.0,
+                class: g.class_id,
+                visibility: g.visibility,
+            }));
+        }
+        rows
+    }
+}
+
 fn hash2(seed: u64, x: u64, y: u64) -> u64 {
     let mut s = Stream::keyed(seed, x, y, 0xb6);
     s.next_u64()

@@ -3,26 +3,9 @@
 //! evaluator against TrackEval values on committed fixtures.
 
 use gentrack::eval::{evaluate_sequence, Benchmark, Metrics};
-use gentrack::mot::{format_results, parse_rows, Row};
+use gentrack::mot::{format_results, parse_rows};
 use gentrack::sim::{generate, render, Scene, Sequence};
 use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
-
-fn gt_rows(seq: &Sequence) -> Vec<Row> {
-    let mut rows = Vec::new();
-    for (k, f) in seq.frames.iter().enumerate() {
-        for g in &f.gt {
-            rows.push(Row {
-                frame: k as u64 + 1,
-                id: g.id as i64,
-                tlwh: g.bbox.to_tlwh(),
-                conf: 1.0,
-                class: g.class_id,
-                visibility: g.visibility,
-            });
-        }
-    }
-    rows
-}
 
 /// Tracks `seq` and returns the MOT result text; `frames` renders and passes every frame.
 fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool) -> String {
@@ -50,7 +33,7 @@ fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool
 
 fn score(seq: &Sequence, res: &str) -> Metrics {
     let rows = parse_rows(res, 6).unwrap();
-    evaluate_sequence(&gt_rows(seq), &rows, seq.frames.len() as u64, Benchmark::Mot15).unwrap().metrics()
+    evaluate_sequence(&seq.gt_rows(), &rows, seq.frames.len() as u64, Benchmark::Mot15).unwrap().metrics()
 }
 
 #[test]

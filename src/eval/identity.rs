@@ -1,7 +1,7 @@
 //! Identity metrics: IDF1 from the best global one-to-one id assignment at IoU 0.5.
 
 use super::lsap::linear_sum_assignment;
-use super::Prepared;
+use super::{IdCounts, Prepared};
 
 #[derive(Debug, Clone, Default)]
 pub(crate) struct IdStats {
@@ -21,23 +21,7 @@ pub(crate) fn eval(d: &Prepared) -> IdStats {
         return r;
     }
     let (ng, nt) = (d.num_gt_ids, d.num_tr_ids);
-    let mut pmc = vec![0.0; ng * nt];
-    let mut gc = vec![0.0; ng];
-    let mut tc = vec![0.0; nt];
-    for s in &d.steps {
-        let t = s.tr_ids.len();
-        for (i, &gi) in s.gt_ids.iter().enumerate() {
-            for (j, &tj) in s.tr_ids.iter().enumerate() {
-                if s.sim[i * t + j] >= 0.5 {
-                    pmc[gi * nt + tj] += 1.0;
-                }
-            }
-            gc[gi] += 1.0;
-        }
-        for &tj in &s.tr_ids {
-            tc[tj] += 1.0;
-        }
-    }
+    let IdCounts { matched: pmc, gt: gc, tr: tc, .. } = d.id_counts();
     let n = ng + nt;
     let mut fp = vec![0.0; n * n];
     let mut fnm = vec![0.0; n * n];

@@ -90,6 +90,39 @@ pub(crate) struct Prepared {
     pub num_tr_dets: usize,
 }
 
+/// Per id pair: frames matched at IoU >= 0.5 and frames where both exist; per id: frames
+/// present. Row-major gt x result. Shared by the Identity and VACE metrics.
+pub(crate) struct IdCounts {
+    pub matched: Vec<f64>,
+    pub both: Vec<f64>,
+    pub gt: Vec<f64>,
+    pub tr: Vec<f64>,
+}
+
+impl Prepared {
+    pub(crate) fn id_counts(&self) -> IdCounts {
+        let (ng, nt) = (self.num_gt_ids, self.num_tr_ids);
+        let mut c =
+            IdCounts { matched: vec![0.0; ng * nt], both: vec![0.0; ng * nt], gt: vec![0.0; ng], tr: vec![0.0; nt] };
+        for s in &self.steps {
+            let t = s.tr_ids.len();
+            for (i, &gi) in s.gt_ids.iter().enumerate() {
+                for (j, &tj) in s.tr_ids.iter().enumerate() {
+                    if s.sim[i * t + j] >= 0.5 {
+                        c.matched[gi * nt + tj] += 1.0;
+                    }
+                    c.both[gi * nt + tj] += 1.0;
+                }
+                c.gt[gi] += 1.0;
+            }
+            for &tj in &s.tr_ids {
+                c.tr[tj] += 1.0;
+            }
+        }
+        c
+    }
+}
+
 const EPS: f64 = f64::EPSILON;
 
 /// Box IoU exactly as TrackEval computes it for (x, y, w, h) boxes.

@@ -2,7 +2,7 @@
 //! exists), Hungarian on it, ATA = sum / ((N_gt + N_trk) / 2).
 
 use super::lsap::linear_sum_assignment;
-use super::Prepared;
+use super::{IdCounts, Prepared};
 
 #[derive(Debug, Clone, Default)]
 pub(crate) struct VaceStats {
@@ -13,25 +13,7 @@ pub(crate) struct VaceStats {
 
 pub(crate) fn eval(d: &Prepared) -> VaceStats {
     let (ng, nt) = (d.num_gt_ids, d.num_tr_ids);
-    let mut pmc = vec![0.0; ng * nt];
-    let mut both = vec![0.0; ng * nt];
-    let mut gc = vec![0.0; ng];
-    let mut tc = vec![0.0; nt];
-    for s in &d.steps {
-        let t = s.tr_ids.len();
-        for (i, &gi) in s.gt_ids.iter().enumerate() {
-            for (j, &tj) in s.tr_ids.iter().enumerate() {
-                if s.sim[i * t + j] >= 0.5 {
-                    pmc[gi * nt + tj] += 1.0;
-                }
-                both[gi * nt + tj] += 1.0;
-            }
-            gc[gi] += 1.0;
-        }
-        for &tj in &s.tr_ids {
-            tc[tj] += 1.0;
-        }
-    }
+    let IdCounts { matched: pmc, both, gt: gc, tr: tc } = d.id_counts();
     let tiou: Vec<f64> = (0..ng * nt).map(|k| pmc[k] / (gc[k / nt] + tc[k % nt] - both[k])).collect();
     let neg: Vec<f64> = tiou.iter().map(|v| -v).collect();
     let stda = linear_sum_assignment(&neg, ng, nt).iter().map(|&(i, j)| tiou[i * nt + j]).sum();

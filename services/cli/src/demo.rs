@@ -85,17 +85,7 @@ pub fn run(a: Args) -> Result<()> {
     let prefix = format!("gtdemo{}_", std::process::id());
     let camera = "barn";
     let seq = Arc::new(generate(Scene::Barn, a.frames.max(1), a.seed));
-    let mut gt: Vec<Row> = Vec::new();
-    for (k, f) in seq.frames.iter().enumerate() {
-        gt.extend(f.gt.iter().map(|g| Row {
-            frame: k as u64 + 1,
-            id: g.id as i64,
-            tlwh: g.bbox.to_tlwh(),
-            conf: 1.0,
-            class: g.class_id,
-            visibility: g.visibility,
-        }));
-    }
+    let gt: Vec<Row> = seq.gt_rows();
 
     let daemon = Kid(
         Command::new(sibling("gentrackd")?)

@@ -1,39 +1,16 @@
 //! Faults: bad input on the wire, a detector killed mid-stream and restarted, a stuck
 //! subscriber, and a daemon killed and started again. Each test has its own iceoryx2 prefix.
 
+mod common;
+use common::*;
+
 use gentrack_wire as wire;
 use gentrackd::{run, DaemonConfig};
 use iceoryx2::prelude::*;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gentrack"))
-}
-
-fn daemon_bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gentrack").replace("gentrack", "gentrackd"))
-}
-
-fn prefix(name: &str) -> String {
-    format!("gtf{}{name}_", std::process::id())
-}
-
-fn wait(mut c: Child, limit: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = c.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = c.kill();
-            panic!("process did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 fn start(cfg: DaemonConfig) -> (Arc<AtomicBool>, std::thread::JoinHandle<gentrackd::RunSummary>) {
     let stop = Arc::new(AtomicBool::new(false));

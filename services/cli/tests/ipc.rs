@@ -2,41 +2,15 @@
 //! through `gentrackd::run`, or as its own binary) -> `gentrack tap`. Each test has its own
 //! iceoryx2 prefix, so tests run in parallel without cross-talk.
 
+mod common;
+use common::*;
+
 use gentrackd::{run, DaemonConfig};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_gentrack"))
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gentrack-ipc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn prefix(name: &str) -> String {
-    format!("gtt{}{name}_", std::process::id())
-}
-
-fn wait(mut c: Child, limit: Duration) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = c.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > limit {
-            let _ = c.kill();
-            panic!("process did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
 
 struct Daemon {
     stop: Arc<AtomicBool>,
@@ -184,7 +158,7 @@ fn daemon_binary_exits_cleanly_on_sigterm() {
     let p = prefix("sig");
     let d = tmpdir("sig");
     let log = d.join("e2e.hlog");
-    let child = Command::new(env!("CARGO_BIN_EXE_gentrack").replace("gentrack", "gentrackd"))
+    let child = daemon_bin()
         .args(["--camera", "sig", "--iox-prefix", &p, "--histogram-log"])
         .arg(&log)
         .stderr(Stdio::null())

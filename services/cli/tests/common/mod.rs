@@ -1,0 +1,45 @@
+//! Helpers shared by the integration tests: the binaries, scratch folders, unique iceoryx2
+//! prefixes, and waiting for a child with a watchdog instead of a timing assertion.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
+
+/// The `gentrack` binary under test.
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_gentrack"))
+}
+
+/// The `gentrackd` binary built beside it.
+pub fn daemon_bin() -> Command {
+    Command::new(PathBuf::from(env!("CARGO_BIN_EXE_gentrack")).with_file_name("gentrackd"))
+}
+
+/// A fresh scratch folder for one test.
+pub fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gentrack-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// An iceoryx2 prefix no other test uses.
+pub fn prefix(name: &str) -> String {
+    format!("gtt{}{name}_", std::process::id())
+}
+
+/// Waits for `c`, killing it and failing the test after `limit`.
+pub fn wait(mut c: Child, limit: Duration) -> ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = c.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > limit {
+            let _ = c.kill();
+            panic!("process did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
