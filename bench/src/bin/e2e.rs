@@ -245,10 +245,15 @@ fn tap(prefix: &str, camera: &str, lists: usize) -> (Histogram<u64>, usize, u64)
     (h, n, gaps)
 }
 
-/// Resident set size of this process in KiB.
-fn rss_kib() -> u64 {
-    let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    s.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0) * 4
+/// Resident memory of this process in KiB: (total, anonymous, shared memory). Shared memory
+/// grows while the publishers' pools are first touched, then stays; anonymous memory is the
+/// heap, where a leak would show.
+fn rss_kib() -> String {
+    let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let get = |k: &str| {
+        s.lines().find(|l| l.starts_with(k)).and_then(|l| l.split_whitespace().nth(1)).unwrap_or("0").to_string()
+    };
+    format!("{} anon={} shmem={}", get("VmRSS:"), get("RssAnon:"), get("RssShmem:"))
 }
 
 /// Files under /dev/shm whose name starts with `prefix`.
