@@ -3,7 +3,7 @@
 
 use gentrack::sim::{generate, render, Scene};
 use gentrack::{FrameInput, ImageView, Params, PixelFormat, Tracker};
-use gentrack_monitor::{Monitor, Settings, Sighting, Zone, ZoneKind};
+use gentrack_monitor::{Animal, Event, Monitor, Settings, Sighting, Zone, ZoneKind};
 
 #[test]
 fn lying_and_zone_time_on_the_sim_barn() {
@@ -21,11 +21,13 @@ fn lying_and_zone_time_on_the_sim_barn() {
             polygon: vec![[0.0, 500.0], [1280.0, 500.0], [1280.0, 720.0], [0.0, 720.0]],
         },
     ];
-    let settings = Settings { zones: zones.clone(), ..Default::default() };
+    let settings = Settings { zones: zones.clone(), gone_after_s: 3.0, ..Default::default() };
     let mut tracked = Monitor::new(settings.clone()).unwrap();
     let mut truth = Monitor::new(settings).unwrap();
     let mut t = Tracker::new(Params::default(), 0).unwrap();
     let mut buf = Vec::new();
+    // Records closed when an id was gone for gone_after_s, per side.
+    let mut closed: (Vec<Animal>, Vec<Animal>) = (Vec::new(), Vec::new());
     for (k, f) in seq.frames.iter().enumerate() {
         render(&seq, k, &mut buf);
         let img = ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap();
@@ -34,30 +36,42 @@ fn lying_and_zone_time_on_the_sim_barn() {
         let ts = k as f64 / fps;
         let seen: Vec<Sighting> =
             out.tracks.iter().map(|o| Sighting { id: o.id, x: o.bbox.u, y: o.bbox.v, class_id: o.class_id }).collect();
-        tracked.update(ts, &seen);
+        for e in tracked.update(ts, &seen) {
+            if let Event::Gone { animal, .. } = e {
+                closed.0.push(*animal);
+            }
+        }
         let gt: Vec<Sighting> =
             f.gt.iter().map(|g| Sighting { id: g.id, x: g.bbox.u, y: g.bbox.v, class_id: g.class_id }).collect();
-        truth.update(ts, &gt);
+        for e in truth.update(ts, &gt) {
+            if let Event::Gone { animal, .. } = e {
+                closed.1.push(*animal);
+            }
+        }
     }
     let end = (seq.frames.len() - 1) as f64 / fps;
     let (a, b) = (tracked.summary(end), truth.summary(end));
-    let total = |s: &gentrack_monitor::HerdSummary, f: &dyn Fn(&gentrack_monitor::Animal) -> f64| {
-        s.per_animal.iter().map(f).sum::<f64>()
-    };
-    let lying = (total(&a, &|x| x.lying_s), total(&b, &|x| x.lying_s));
-    let standing = (total(&a, &|x| x.standing_s), total(&b, &|x| x.standing_s));
+    let all = (
+        a.per_animal.iter().chain(&closed.0).cloned().collect::<Vec<_>>(),
+        b.per_animal.iter().chain(&closed.1).cloned().collect::<Vec<_>>(),
+    );
+    let total = |s: &[Animal], f: &dyn Fn(&Animal) -> f64| s.iter().map(f).sum::<f64>();
+    let lying = (total(&all.0, &|x| x.lying_s), total(&all.1, &|x| x.lying_s));
+    let standing = (total(&all.0, &|x| x.standing_s), total(&all.1, &|x| x.standing_s));
     let feed = (
-        total(&a, &|x| x.zone_s.get("feeding-alley").copied().unwrap_or(0.0)),
-        total(&b, &|x| x.zone_s.get("feeding-alley").copied().unwrap_or(0.0)),
+        total(&all.0, &|x| x.zone_s.get("feeding-alley").copied().unwrap_or(0.0)),
+        total(&all.1, &|x| x.zone_s.get("feeding-alley").copied().unwrap_or(0.0)),
     );
     eprintln!("lying {lying:?} standing {standing:?} feeding-alley {feed:?} animals {} vs {}", a.animals, b.animals);
     assert!(lying.1 > 60.0, "the scene must have lying cows");
     assert!((lying.0 - lying.1).abs() <= 0.1 * lying.1, "lying time {lying:?}");
+    assert!((standing.0 - standing.1).abs() <= 0.1 * standing.1, "standing time {standing:?}");
     // A cow whose track breaks is briefly followed under two ids, and both count in the zone
     // where it happened: zone time runs high (+21 % here), so the bound is looser than for the
     // per-animal states above.
     assert!((feed.0 - feed.1).abs() <= 0.25 * feed.1.max(10.0), "feeding-alley time {feed:?}");
-    // Every id the tracker gave stays on record until it is gone for a minute, so a broken track
-    // shows as an extra animal: at most twice the herd here (IDF1 on this scene is about 90).
-    assert!(a.animals >= b.animals && a.animals <= 2 * b.animals, "{} vs {} animals", a.animals, b.animals);
+    // Records of ids unseen for gone_after_s close, so the animals followed at the end are those
+    // still tracked: the herd plus the ids of broken tracks not yet gone (16 for 12 cows when
+    // this was written), never fewer than the herd less one.
+    assert!(a.animals + 1 >= b.animals && 2 * a.animals <= 3 * b.animals, "{} vs {} animals", a.animals, b.animals);
 }
