@@ -189,7 +189,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             ingest: summary(&lat.ingest),
             step: summary(&lat.step),
             end_to_end: summary(&lat.e2e),
-            rejections: rej.to_wire(),
+            rejections: *rej,
             dead_nodes_cleaned: sum.dead_nodes_cleaned,
         };
         if let Err(e) = stats_pub.send_copy(snap) {

@@ -13,53 +13,9 @@
 use gentrack::{Bbox, Detection};
 use gentrack_wire as wire;
 
-/// Rejection counters by kind; all since the daemon started.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Rejections {
-    /// Detections with a NaN or infinite coordinate or score.
-    pub non_finite: u64,
-    /// Detections with zero or negative width or height.
-    pub bad_size: u64,
-    /// Detections with a score outside [0, 1].
-    pub bad_score: u64,
-    /// Detections entirely outside the image (by more than their own size).
-    pub out_of_image: u64,
-    /// Detections beyond the maximum a list may carry.
-    pub too_many: u64,
-    /// Lists whose frame id repeats the previous one.
-    pub duplicate_frame: u64,
-    /// Times a frame id went back: a new stream.
-    pub stream_restart: u64,
-    /// Frame ids skipped by a jump.
-    pub frame_gap: u64,
-    /// Frames whose payload disagrees with their header (size, stride).
-    pub bad_frame: u64,
-    /// Frames with an unknown pixel format.
-    pub unknown_pixel_format: u64,
-}
-
-impl Rejections {
-    /// All detection-level rejections.
-    pub fn detections(&self) -> u64 {
-        self.non_finite + self.bad_size + self.bad_score + self.out_of_image + self.too_many
-    }
-
-    /// To the wire form.
-    pub fn to_wire(&self) -> wire::RejectionCounts {
-        wire::RejectionCounts {
-            non_finite: self.non_finite,
-            bad_size: self.bad_size,
-            bad_score: self.bad_score,
-            out_of_image: self.out_of_image,
-            too_many: self.too_many,
-            duplicate_frame: self.duplicate_frame,
-            stream_restart: self.stream_restart,
-            frame_gap: self.frame_gap,
-            bad_frame: self.bad_frame,
-            unknown_pixel_format: self.unknown_pixel_format,
-        }
-    }
-}
+/// Rejection counters by kind, all since the daemon started: the wire type itself, so the
+/// stats carry them as they are.
+pub type Rejections = wire::RejectionCounts;
 
 /// Converts and checks one list's detections; rejected ones are counted in `r`.
 pub fn detections(

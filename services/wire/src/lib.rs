@@ -137,7 +137,7 @@ pub struct LatencySummary {
 }
 
 /// Rejections by kind since the daemon started (see gentrackd's `validate` module).
-#[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
 #[type_name("gentrack.RejectionCounts.v1")]
 #[repr(C)]
 pub struct RejectionCounts {
@@ -151,6 +151,13 @@ pub struct RejectionCounts {
     pub frame_gap: u64,
     pub bad_frame: u64,
     pub unknown_pixel_format: u64,
+}
+
+impl RejectionCounts {
+    /// All detection-level rejections.
+    pub fn detections(&self) -> u64 {
+        self.non_finite + self.bad_size + self.bad_score + self.out_of_image + self.too_many
+    }
 }
 
 /// Periodic statistics of one camera (payload of `gentrack/<camera>/stats`).
