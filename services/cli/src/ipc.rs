@@ -208,15 +208,8 @@ pub fn tap(a: TapArgs) -> Result<()> {
     let mut seen_any = false;
     let (mut missed, mut last_seq) = (0u64, None::<u64>);
     'outer: loop {
-        let r = waitset.wait_and_process_once_with_timeout(
-            |id| {
-                if id.has_event_from(&guard) {
-                    let _ = listener.try_wait(|_| {});
-                }
-                CallbackProgression::Continue
-            },
-            Duration::from_millis(50),
-        )?;
+        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(50))
+            .map_err(|e| anyhow!(e))?;
         while let Some(s) = sub.receive()? {
             let now = wire::monotonic_ns();
             let hd = *s.user_header();
@@ -239,10 +232,7 @@ pub fn tap(a: TapArgs) -> Result<()> {
                 break 'outer;
             }
         }
-        if matches!(
-            r,
-            iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
-        ) {
+        if stop_signal {
             break;
         }
         if let Some(idle) = a.idle_exit {
@@ -290,15 +280,8 @@ pub fn stats(a: StatsArgs) -> Result<()> {
     let guard = waitset.attach_notification(&listener)?;
     let mut n = 0u64;
     loop {
-        let r = waitset.wait_and_process_once_with_timeout(
-            |id| {
-                if id.has_event_from(&guard) {
-                    let _ = listener.try_wait(|_| {});
-                }
-                CallbackProgression::Continue
-            },
-            Duration::from_millis(500),
-        )?;
+        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(500))
+            .map_err(|e| anyhow!(e))?;
         while let Some(s) = sub.receive()? {
             let x = s.payload();
             println!(
@@ -310,10 +293,7 @@ pub fn stats(a: StatsArgs) -> Result<()> {
                 return Ok(());
             }
         }
-        if matches!(
-            r,
-            iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
-        ) {
+        if stop_signal {
             return Ok(());
         }
     }

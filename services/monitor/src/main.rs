@@ -6,7 +6,6 @@ use clap::Parser;
 use gentrack_monitor::{Monitor, Settings, Sighting};
 use gentrack_wire as wire;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -65,15 +64,8 @@ fn run(a: Args) -> Result<()> {
     let mut next_summary: Option<f64> = None;
     let mut t_last = 0.0;
     'outer: loop {
-        let r = waitset.wait_and_process_once_with_timeout(
-            |id| {
-                if id.has_event_from(&guard) {
-                    let _ = listener.try_wait(|_| {});
-                }
-                CallbackProgression::Continue
-            },
-            Duration::from_millis(100),
-        )?;
+        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(100))
+            .map_err(|e| anyhow!(e))?;
         while let Some(s) = sub.receive()? {
             let t = s.user_header().capture_ns as f64 / 1e9;
             t_last = t;
@@ -100,7 +92,7 @@ fn run(a: Args) -> Result<()> {
                 break 'outer;
             }
         }
-        if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        if stop_signal {
             break;
         }
         if let Some(idle) = a.idle_exit {

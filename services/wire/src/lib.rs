@@ -315,6 +315,33 @@ impl Services {
     }
 }
 
+/// Sleeps on `waitset` for at most `timeout`, then drains the events of every listener whose
+/// guard fired, so the next wait sleeps again. Returns true when SIGINT or SIGTERM arrived.
+/// The common wake-up of every subscriber here (tap, stats, dashboard, monitor).
+pub fn wait_and_drain(
+    waitset: &WaitSet<ipc::Service>,
+    attached: &[(&iceoryx2::port::listener::Listener<ipc::Service>, &WaitSetGuard<'_, '_, ipc::Service>)],
+    timeout: core::time::Duration,
+) -> Result<bool, String> {
+    let r = waitset
+        .wait_and_process_once_with_timeout(
+            |id| {
+                for (listener, guard) in attached {
+                    if id.has_event_from(guard) {
+                        let _ = listener.try_wait(|_| {});
+                    }
+                }
+                CallbackProgression::Continue
+            },
+            timeout,
+        )
+        .map_err(|e| format!("waitset: {e:?}"))?;
+    Ok(matches!(
+        r,
+        iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
+    ))
+}
+
 impl WireDetection {
     /// To the core's detection.
     pub fn to_core(&self) -> gentrack::Detection {
