@@ -152,24 +152,17 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
 /// [`hog`] read from a [`Patch`] instead of the frame. The grid positions are turned into
 /// patch rows and columns once per box, so the inner loop is plain indexing.
 pub fn hog_patch(patch: &Patch, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
-    let gx = layout.cells_x * layout.samples;
-    let gy = layout.cells_y * layout.samples;
-    let sx = b.w / gx as f64;
-    let sy = b.h / gy as f64;
-    let dx = (sx * 0.5).round().max(1.0);
-    let dy = (sy * 0.5).round().max(1.0);
-    let x0 = b.u - b.w / 2.0;
-    let y0 = b.v - b.h / 2.0;
+    let g = Grid::new(b, layout);
     let mut cols = [[0usize; 3]; 256];
     let mut rows = [[0usize; 3]; 256];
-    let (gx, gy) = (gx.min(256), gy.min(256));
+    let (gx, gy) = (g.gx.min(256), g.gy.min(256));
     for (i, c) in cols.iter_mut().enumerate().take(gx) {
-        let x = fast_floor(x0 + (i as f64 + 0.5) * sx);
-        *c = [patch.col(x - dx), patch.col(x), patch.col(x + dx)];
+        let x = g.x(i);
+        *c = [patch.col(x - g.dx), patch.col(x), patch.col(x + g.dx)];
     }
     for (j, r) in rows.iter_mut().enumerate().take(gy) {
-        let y = fast_floor(y0 + (j as f64 + 0.5) * sy);
-        *r = [patch.row(y - dy) * patch.w, patch.row(y) * patch.w, patch.row(y + dy) * patch.w];
+        let y = g.y(j);
+        *r = [patch.row(y - g.dy) * patch.w, patch.row(y) * patch.w, patch.row(y + g.dy) * patch.w];
     }
     out.clear();
     out.resize(layout.len(), 0.0);
@@ -276,30 +269,66 @@ impl Patch {
 
 /// The grid spacing a patch for boxes like `b` should use: half the HoG sample spacing.
 pub fn patch_step(b: &Bbox, layout: &HogLayout) -> f64 {
-    let sx = b.w / (layout.cells_x * layout.samples) as f64;
-    let sy = b.h / (layout.cells_y * layout.samples) as f64;
-    (sx.min(sy) / 2.0).max(1.0)
+    let g = Grid::new(b, layout);
+    (g.sx.min(g.sy) / 2.0).max(1.0)
+}
+
+/// Where a box is sampled, for both HoG paths: a `gx` x `gy` grid of points at spacing
+/// (`sx`, `sy`) from the box's top-left corner, with central differences `dx`, `dy` pixels
+/// either side of each point.
+struct Grid {
+    gx: usize,
+    gy: usize,
+    sx: f64,
+    sy: f64,
+    dx: f64,
+    dy: f64,
+    x0: f64,
+    y0: f64,
+}
+
+impl Grid {
+    fn new(b: &Bbox, layout: &HogLayout) -> Self {
+        let gx = layout.cells_x * layout.samples;
+        let gy = layout.cells_y * layout.samples;
+        let (sx, sy) = (b.w / gx as f64, b.h / gy as f64);
+        Grid {
+            gx,
+            gy,
+            sx,
+            sy,
+            dx: (sx * 0.5).round().max(1.0),
+            dy: (sy * 0.5).round().max(1.0),
+            x0: b.u - b.w / 2.0,
+            y0: b.v - b.h / 2.0,
+        }
+    }
+
+    /// Pixel column of grid column `i`.
+    #[inline]
+    fn x(&self, i: usize) -> f64 {
+        fast_floor(self.x0 + (i as f64 + 0.5) * self.sx)
+    }
+
+    /// Pixel row of grid row `j`.
+    #[inline]
+    fn y(&self, j: usize) -> f64 {
+        fast_floor(self.y0 + (j as f64 + 0.5) * self.sy)
+    }
 }
 
 fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
     out.clear();
     out.resize(layout.len(), 0.0);
-    let gx = layout.cells_x * layout.samples;
-    let gy = layout.cells_y * layout.samples;
-    let sx = b.w / gx as f64;
-    let sy = b.h / gy as f64;
-    let dx = (sx * 0.5).round().max(1.0);
-    let dy = (sy * 0.5).round().max(1.0);
-    let x0 = b.u - b.w / 2.0;
-    let y0 = b.v - b.h / 2.0;
+    let g = Grid::new(b, layout);
     let bin_width = std::f32::consts::PI / layout.bins as f32;
-    for j in 0..gy {
-        let y = fast_floor(y0 + (j as f64 + 0.5) * sy);
+    for j in 0..g.gy {
+        let y = g.y(j);
         let cy = j / layout.samples;
-        for i in 0..gx {
-            let x = fast_floor(x0 + (i as f64 + 0.5) * sx);
-            let gxv = luma(x + dx, y) - luma(x - dx, y);
-            let gyv = luma(x, y + dy) - luma(x, y - dy);
+        for i in 0..g.gx {
+            let x = g.x(i);
+            let gxv = luma(x + g.dx, y) - luma(x - g.dx, y);
+            let gyv = luma(x, y + g.dy) - luma(x, y - g.dy);
             accumulate(out, (cy * layout.cells_x + i / layout.samples) * layout.bins, layout.bins, bin_width, gxv, gyv);
         }
     }
