@@ -104,14 +104,22 @@ impl<'a> ImageView<'a> {
         let i = y * self.stride + x * self.format.bytes_per_pixel();
         match self.format {
             PixelFormat::Gray8 => self.data[i] as f32,
-            PixelFormat::Rgb8 => {
-                0.299 * self.data[i] as f32 + 0.587 * self.data[i + 1] as f32 + 0.114 * self.data[i + 2] as f32
-            }
-            PixelFormat::Bgr8 => {
-                0.114 * self.data[i] as f32 + 0.587 * self.data[i + 1] as f32 + 0.299 * self.data[i + 2] as f32
-            }
+            PixelFormat::Rgb8 => luma3(self.data[i], self.data[i + 1], self.data[i + 2]),
+            PixelFormat::Bgr8 => luma3_bgr(self.data[i], self.data[i + 1], self.data[i + 2]),
         }
     }
+}
+
+/// Rec. 601 luma of an R, G, B triple.
+#[inline]
+fn luma3(r: u8, g: u8, b: u8) -> f32 {
+    0.299 * r as f32 + 0.587 * g as f32 + 0.114 * b as f32
+}
+
+/// The same luma from a B, G, R triple (summed in memory order).
+#[inline]
+fn luma3_bgr(b: u8, g: u8, r: u8) -> f32 {
+    0.114 * b as f32 + 0.587 * g as f32 + 0.299 * r as f32
 }
 
 /// The HoG layout: cells across and down, orientation bins, gradient samples per cell side.
@@ -151,7 +159,7 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
 
 /// [`hog`] read from a [`Patch`] instead of the frame. The grid positions are turned into
 /// patch rows and columns once per box, so the inner loop is plain indexing.
-pub fn hog_patch(patch: &Patch, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
+pub fn hog_patch(patch: &mut Patch<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
     let g = Grid::new(b, layout);
     let mut cols = [[0usize; 3]; 256];
     let mut rows = [[0usize; 3]; 256];
@@ -160,21 +168,26 @@ pub fn hog_patch(patch: &Patch, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
         let x = g.x(i);
         *c = [patch.col(x - g.dx), patch.col(x), patch.col(x + g.dx)];
     }
+    // Columns grow with i, so every row this box reads needs at most [c_lo, c_hi].
+    let (c_lo, c_hi) = (cols[0][0], cols[gx - 1][2]);
     for (j, r) in rows.iter_mut().enumerate().take(gy) {
         let y = g.y(j);
-        *r = [patch.row(y - g.dy) * patch.w, patch.row(y) * patch.w, patch.row(y + g.dy) * patch.w];
+        let rs = [patch.row(y - g.dy), patch.row(y), patch.row(y + g.dy)];
+        for &row in &rs {
+            patch.fill(row, c_lo, c_hi + 1);
+        }
+        *r = rs.map(|row| row * patch.w);
     }
     out.clear();
     out.resize(layout.len(), 0.0);
-    let bin_width = std::f32::consts::PI / layout.bins as f32;
     let d = &patch.data;
+    let (mut gxs, mut gys, mut tmp) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2]);
     for (j, r) in rows.iter().enumerate().take(gy) {
-        let cy = j / layout.samples;
         for (i, c) in cols.iter().enumerate().take(gx) {
-            let gxv = d[r[1] + c[2]] - d[r[1] + c[0]];
-            let gyv = d[r[2] + c[1]] - d[r[0] + c[1]];
-            accumulate(out, (cy * layout.cells_x + i / layout.samples) * layout.bins, layout.bins, bin_width, gxv, gyv);
+            gxs[i] = d[r[1] + c[2]] - d[r[1] + c[0]];
+            gys[i] = d[r[2] + c[1]] - d[r[0] + c[1]];
         }
+        accumulate_row(out, j / layout.samples, layout, &gxs[..gx], &gys[..gx], &mut tmp);
     }
     normalise(out);
 }
@@ -190,51 +203,72 @@ fn fast_floor(x: f64) -> f64 {
     }
 }
 
-/// Adds one gradient to its cell's two nearest orientation bins.
-#[inline]
-fn accumulate(out: &mut [f32], base: usize, bins: usize, bin_width: f32, gx: f32, gy: f32) {
-    let mag = (gx * gx + gy * gy).sqrt();
-    if mag <= 0.0 {
-        return;
+/// Adds one grid row of gradients (`gx`, `gy`, one pair per sample column) to cell row `cy`
+/// of the histogram, each to its cell's two nearest orientation bins. Magnitudes and bin
+/// positions come first, in a loop without branches that the compiler vectorises; the scatter
+/// into the bins follows.
+fn accumulate_row(out: &mut [f32], cy: usize, layout: &HogLayout, gx: &[f32], gy: &[f32], tmp: &mut [[f32; 256]; 2]) {
+    let n = gx.len().min(256);
+    let bins = layout.bins;
+    let per_bin = layout.bins as f32 / std::f32::consts::PI;
+    let [mag, pos] = tmp;
+    for k in 0..n {
+        mag[k] = (gx[k] * gx[k] + gy[k] * gy[k]).sqrt();
+        // Bin centres sit at (b + 0.5) bin widths; shifted by one bin, pos lies in
+        // [0.5, bins + 0.5), so truncation is floor.
+        pos[k] = unsigned_angle(gy[k], gx[k]) * per_bin + 0.5;
     }
-    // pos lies in [-0.5, bins - 0.5): bin centres sit at (k + 0.5) * bin_width.
-    let pos = unsigned_angle(gy, gx) / bin_width - 0.5;
-    let (lo, frac) =
-        if pos < 0.0 { (bins - 1, pos + 1.0) } else { ((pos as usize).min(bins - 1), pos - (pos as usize) as f32) };
-    let hi = if lo + 1 == bins { 0 } else { lo + 1 };
-    out[base + lo] += mag * (1.0 - frac);
-    out[base + hi] += mag * frac;
+    let row = cy * layout.cells_x;
+    for k in 0..n {
+        let t = (pos[k] as usize).min(bins);
+        let frac = pos[k] - t as f32;
+        let lo = if t == 0 { bins - 1 } else { t - 1 };
+        let hi = if t >= bins { 0 } else { t };
+        let base = (row + k / layout.samples) * bins;
+        out[base + lo] += mag[k] * (1.0 - frac);
+        out[base + hi] += mag[k] * frac;
+    }
 }
 
 fn normalise(out: &mut [f32]) {
     let norm = out.iter().map(|v| v * v).sum::<f32>().sqrt();
     if norm > 0.0 {
+        let inv = 1.0 / norm;
         for v in out.iter_mut() {
-            *v /= norm;
+            *v *= inv;
         }
     }
 }
 
 /// Luma of a region resampled on a grid at half the HoG sample spacing. A target's particles
 /// all lie in a small region, so their many HoG vectors read this cache-resident buffer
-/// instead of scattered rows of the full frame.
-#[derive(Debug, Clone, Default)]
-pub struct Patch {
+/// instead of scattered rows of the full frame. Cells are read from the frame when a box
+/// first needs them: the region must cover everywhere the swarm could go, but the particles
+/// visit only a part of it.
+#[derive(Debug, Clone)]
+pub struct Patch<'a> {
+    img: ImageView<'a>,
     x0: f64,
     y0: f64,
     step: f64,
     w: usize,
     h: usize,
+    /// Byte offset in a frame row of each patch column (clamped to the image).
+    col_bytes: Vec<usize>,
+    /// Frame row of each patch row (clamped).
+    row_y: Vec<usize>,
+    /// Columns of each row read so far: [lo, hi), empty when lo == hi.
+    filled: Vec<(u32, u32)>,
     data: Vec<f32>,
 }
 
 /// Largest patch side in grid cells; a larger region is sampled more coarsely.
 const PATCH_MAX: usize = 512;
 
-impl Patch {
-    /// Resamples the part of `img` under `region` (which should cover every box to be
+impl<'a> Patch<'a> {
+    /// A patch over the part of `img` under `region` (which should cover every box to be
     /// described, plus the gradient reach) at `step` pixels.
-    pub fn new(img: &ImageView<'_>, region: &Bbox, step: f64) -> Self {
+    pub fn new(img: &ImageView<'a>, region: &Bbox, step: f64) -> Self {
         let mut step = step.max(1.0);
         let side = region.w.max(region.h);
         if side / step > PATCH_MAX as f64 {
@@ -244,14 +278,52 @@ impl Patch {
         let y0 = region.v - region.h / 2.0;
         let w = ((region.w / step).ceil() as usize).max(1);
         let h = ((region.h / step).ceil() as usize).max(1);
-        let mut data = Vec::with_capacity(w * h);
-        for j in 0..h {
-            let y = fast_floor(y0 + (j as f64 + 0.5) * step) as isize;
-            for i in 0..w {
-                data.push(img.luma(fast_floor(x0 + (i as f64 + 0.5) * step) as isize, y));
+        let bpp = img.format.bytes_per_pixel();
+        let col_bytes = (0..w)
+            .map(|i| {
+                (fast_floor(x0 + (i as f64 + 0.5) * step) as isize).clamp(0, img.width as isize - 1) as usize * bpp
+            })
+            .collect();
+        let row_y = (0..h)
+            .map(|j| (fast_floor(y0 + (j as f64 + 0.5) * step) as isize).clamp(0, img.height as isize - 1) as usize)
+            .collect();
+        Patch { img: *img, x0, y0, step, w, h, col_bytes, row_y, filled: vec![(0, 0); h], data: vec![0.0; w * h] }
+    }
+
+    /// Makes sure columns [c0, c1) of patch row `r` hold luma.
+    #[inline]
+    fn fill(&mut self, r: usize, c0: usize, c1: usize) {
+        let (lo, hi) = self.filled[r];
+        let (c0, c1) = (c0 as u32, (c1.min(self.w)) as u32);
+        if lo == hi {
+            self.read(r, c0, c1);
+            self.filled[r] = (c0, c1);
+        } else if c0 < lo || c1 > hi {
+            if c0 < lo {
+                self.read(r, c0, lo);
+            }
+            if c1 > hi {
+                self.read(r, hi, c1);
+            }
+            self.filled[r] = (lo.min(c0), hi.max(c1));
+        }
+    }
+
+    /// Reads columns [c0, c1) of patch row `r` from the frame.
+    fn read(&mut self, r: usize, c0: u32, c1: u32) {
+        let img = &self.img;
+        let src = &img.data[self.row_y[r] * img.stride..];
+        let cols = &self.col_bytes[c0 as usize..c1 as usize];
+        let dst = &mut self.data[r * self.w + c0 as usize..r * self.w + c1 as usize];
+        match img.format {
+            PixelFormat::Gray8 => dst.iter_mut().zip(cols).for_each(|(d, &c)| *d = src[c] as f32),
+            PixelFormat::Rgb8 => {
+                dst.iter_mut().zip(cols).for_each(|(d, &c)| *d = luma3(src[c], src[c + 1], src[c + 2]))
+            }
+            PixelFormat::Bgr8 => {
+                dst.iter_mut().zip(cols).for_each(|(d, &c)| *d = luma3_bgr(src[c], src[c + 1], src[c + 2]))
             }
         }
-        Patch { x0, y0, step, w, h, data }
     }
 
     /// Patch column of image x: the nearest grid cell, clamped to the patch.
@@ -321,16 +393,16 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
     out.clear();
     out.resize(layout.len(), 0.0);
     let g = Grid::new(b, layout);
-    let bin_width = std::f32::consts::PI / layout.bins as f32;
+    let gx = g.gx.min(256);
+    let (mut gxs, mut gys, mut tmp) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2]);
     for j in 0..g.gy {
         let y = g.y(j);
-        let cy = j / layout.samples;
-        for i in 0..g.gx {
+        for i in 0..gx {
             let x = g.x(i);
-            let gxv = luma(x + g.dx, y) - luma(x - g.dx, y);
-            let gyv = luma(x, y + g.dy) - luma(x, y - g.dy);
-            accumulate(out, (cy * layout.cells_x + i / layout.samples) * layout.bins, layout.bins, bin_width, gxv, gyv);
+            gxs[i] = luma(x + g.dx, y) - luma(x - g.dx, y);
+            gys[i] = luma(x, y + g.dy) - luma(x, y - g.dy);
         }
+        accumulate_row(out, j / layout.samples, layout, &gxs[..gx], &gys[..gx], &mut tmp);
     }
     normalise(out);
 }
@@ -341,13 +413,13 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
 #[inline]
 fn unsigned_angle(gy: f32, gx: f32) -> f32 {
     use std::f32::consts::{FRAC_PI_2, PI};
-    // Fold to the upper half plane: orientation is unsigned.
-    let (gx, gy) = if gy < 0.0 { (-gx, -gy) } else { (gx, gy) };
-    let (ax, ay) = (gx.abs(), gy);
-    let (num, den, swap) = if ay > ax { (ax, ay, true) } else { (ay, ax, false) };
-    let z = if den > 0.0 { num / den } else { 0.0 };
+    // Fold to the upper half plane: orientation is unsigned. Selects, not branches, so that
+    // the caller's loop vectorises.
+    let gx = if gy < 0.0 { -gx } else { gx };
+    let (ax, ay) = (gx.abs(), gy.abs());
+    let z = ax.min(ay) / ax.max(ay).max(f32::MIN_POSITIVE);
     let a = z * (FRAC_PI_4 + 0.273 * (1.0 - z));
-    let a = if swap { FRAC_PI_2 - a } else { a };
+    let a = if ay > ax { FRAC_PI_2 - a } else { a };
     let a = if gx < 0.0 { PI - a } else { a };
     if a >= PI {
         0.0
@@ -361,12 +433,27 @@ const FRAC_PI_4: f32 = std::f32::consts::FRAC_PI_4;
 /// Cosine similarity of two non-negative vectors, in [0, 1]. Two blank regions are alike (1);
 /// a blank and a textured one are not (0).
 pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
-    let (mut dot, mut na, mut nb) = (0.0f64, 0.0f64, 0.0f64);
-    for (x, y) in a.iter().zip(b) {
-        dot += (*x as f64) * (*y as f64);
-        na += (*x as f64) * (*x as f64);
-        nb += (*y as f64) * (*y as f64);
+    // Four partial sums per quantity, so the additions do not wait on each other.
+    let (mut dot, mut na, mut nb) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+    let n = a.len().min(b.len());
+    let (ca, cb) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            let (x, y) = (x[k] as f64, y[k] as f64);
+            dot[k] += x * y;
+            na[k] += x * x;
+            nb[k] += y * y;
+        }
     }
+    for (x, y) in ra.iter().zip(rb) {
+        let (x, y) = (*x as f64, *y as f64);
+        dot[0] += x * y;
+        na[0] += x * x;
+        nb[0] += y * y;
+    }
+    let sum = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
+    let (dot, na, nb) = (sum(dot), sum(na), sum(nb));
     match (na > 0.0, nb > 0.0) {
         (false, false) => 1.0,
         (true, true) => (dot / (na.sqrt() * nb.sqrt())).clamp(0.0, 1.0),
@@ -400,10 +487,10 @@ mod tests {
         let img = ImageView::new(&d, w, h, w, PixelFormat::Gray8).unwrap();
         let b = Bbox::from_tlwh(50.0, 40.0, 48.0, 96.0);
         let region = Bbox { w: b.w * 2.0, h: b.h * 2.0, ..b };
-        let patch = Patch::new(&img, &region, patch_step(&b, &layout()));
+        let mut patch = Patch::new(&img, &region, patch_step(&b, &layout()));
         let (mut x, mut y) = (Vec::new(), Vec::new());
         hog(&img, &b, &layout(), &mut x);
-        hog_patch(&patch, &b, &layout(), &mut y);
+        hog_patch(&mut patch, &b, &layout(), &mut y);
         // The patch resamples at half the sample spacing, so the two agree closely, not exactly.
         assert!(cosine(&x, &y) > 0.85, "{}", cosine(&x, &y));
     }

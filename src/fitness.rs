@@ -4,8 +4,13 @@ use crate::geometry::{Bbox, State};
 
 /// Motion fitness f_m = 1 - min(|a - b|, d_o) / d_o, with d_o the sum of both diagonals.
 pub fn motion(a: &Bbox, b: &Bbox) -> f64 {
-    let d_o = a.max_distance(b).max(1e-9);
-    1.0 - a.state_distance(b).min(d_o) / d_o
+    motion_from(a.state_distance(b), a.max_distance(b))
+}
+
+/// [`motion`] from the state distance and d_o, for callers that already hold the diagonals.
+pub fn motion_from(distance: f64, d_o: f64) -> f64 {
+    let d_o = d_o.max(1e-9);
+    1.0 - distance.min(d_o) / d_o
 }
 
 /// eq. 28: f = lambda_s f_s + (1 - lambda_s) f_m.

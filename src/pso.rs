@@ -41,6 +41,19 @@ pub struct SwarmResult {
     pub with_appearance: bool,
 }
 
+/// One particle of a swarm.
+struct Particle {
+    x: State,
+    vel: State,
+    /// Position before the last move (the exploration term compares against it).
+    prev_x: State,
+    /// Box diagonal at `prev_x`.
+    prev_diag: f64,
+    pbest: State,
+    pbest_f: f64,
+    pbest_fh: f64,
+}
+
 struct Eval {
     f: f64,
     fh: f64,
@@ -56,19 +69,27 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
     let lambda_s = if appearance.is_some() { p.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = init.len();
-    let mut x: Vec<State> = init.to_vec();
-    let mut vel = vec![State::zeros(); n];
-    let mut prev_x: Vec<State> = init.to_vec();
-    let mut feat: Vec<Vec<f32>> = vec![Vec::new(); n];
-    let mut prev_feat: Vec<Vec<f32>> = vec![Vec::new(); n];
-    let mut pbest = x.clone();
-    let mut pbest_f = vec![f64::NEG_INFINITY; n];
-    let mut pbest_fh = vec![0.0; n];
+    // One allocation for the whole swarm's state; HoG buffers only when appearance is used.
+    let mut sw: Vec<Particle> = init
+        .iter()
+        .map(|s| Particle {
+            x: *s,
+            vel: State::zeros(),
+            prev_x: *s,
+            prev_diag: 0.0,
+            pbest: *s,
+            pbest_f: f64::NEG_INFINITY,
+            pbest_fh: 0.0,
+        })
+        .collect();
+    let mut feats: Vec<[Vec<f32>; 2]> =
+        if appearance.is_some() { (0..n).map(|_| [Vec::new(), Vec::new()]).collect() } else { Vec::new() };
     let mut g = 0usize;
     let step_max = axis_scale(&ref_box) * p.pso_step_max;
+    let ref_diag = ref_box.diagonal();
     // One luma patch covers every box the swarm can reach: the initial particles, grown by
     // the largest total PSO travel and the gradient reach.
-    let patch = appearance.map(|(img, _)| {
+    let mut patch = appearance.map(|(img, _)| {
         let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for s in init {
             let b = Bbox::from_state(s);
@@ -83,69 +104,77 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
         Patch::new(img, &region, patch_step(&ref_box, &ctx.layout))
     });
 
-    let evaluate = |s: usize, x: &State, prev: &State, feat: &mut Vec<f32>, prev_feat: &[f32], first: bool| -> Eval {
-        let b = Bbox::from_state(x);
-        let pb = Bbox::from_state(prev);
-        let (fs_h, fs_p) = match (appearance, patch.as_ref()) {
-            (Some((_, t)), Some(patch)) => {
+    // Fitness of particle `q` at its current position. The particle's own box diagonal is
+    // computed once and kept for the next iteration's exploration term (same values as
+    // `fitness::motion`, fewer square roots).
+    let mut evaluate = |q: &mut Particle, feat: Option<&mut [Vec<f32>; 2]>, first: bool| -> Eval {
+        let b = Bbox::from_state(&q.x);
+        let pb = Bbox::from_state(&q.prev_x);
+        let diag = b.diagonal();
+        let prev_diag = if first { diag } else { q.prev_diag };
+        q.prev_diag = diag;
+        let (fs_h, fs_p) = match (appearance, patch.as_mut(), feat) {
+            (Some((_, t)), Some(patch), Some([feat, prev_feat])) => {
                 hog_patch(patch, &b, &ctx.layout, feat);
                 let fs_p = if first { 1.0 } else { cosine(feat, prev_feat) };
                 (cosine(feat, t), fs_p)
             }
             _ => (0.0, 0.0),
         };
-        let fh = fitness::combined(lambda_s, fs_h, fitness::motion(&b, &ref_box));
-        let fp = fitness::combined(lambda_s, fs_p, fitness::motion(&b, &pb));
+        let fh = fitness::combined(lambda_s, fs_h, fitness::motion_from(b.state_distance(&ref_box), diag + ref_diag));
+        let fp = fitness::combined(lambda_s, fs_p, fitness::motion_from(b.state_distance(&pb), diag + prev_diag));
         let fi = if si > 0.0 {
-            let v = x - ctx.previous;
-            fitness::social(x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.xi_p)
+            let v = q.x - ctx.previous;
+            fitness::social(&q.x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.xi_p)
         } else {
             0.0
         };
-        let _ = s;
         Eval { f: sh * fh + sp * fp + si * fi, fh }
     };
 
     for it in 0..=p.pso_iterations {
         for s in 0..n {
-            let e = evaluate(s, &x[s], &prev_x[s], &mut feat[s], &prev_feat[s], it == 0);
-            if e.f > pbest_f[s] {
-                pbest_f[s] = e.f;
-                pbest_fh[s] = e.fh;
-                pbest[s] = x[s];
+            let e = evaluate(&mut sw[s], feats.get_mut(s), it == 0);
+            let q = &mut sw[s];
+            if e.f > q.pbest_f {
+                q.pbest_f = e.f;
+                q.pbest_fh = e.fh;
+                q.pbest = q.x;
             }
-            if pbest_f[s] > pbest_f[g] {
+            if sw[s].pbest_f > sw[g].pbest_f {
                 g = s;
             }
         }
         if it == p.pso_iterations {
             break;
         }
-        for s in 0..n {
-            prev_x[s] = x[s];
-            std::mem::swap(&mut prev_feat[s], &mut feat[s]);
+        let best = sw[g].pbest;
+        for (s, q) in sw.iter_mut().enumerate() {
+            q.prev_x = q.x;
+            if let Some([feat, prev_feat]) = feats.get_mut(s) {
+                std::mem::swap(prev_feat, feat);
+            }
             for j in 0..4 {
                 let rp = rng.uniform();
                 let rg = rng.uniform();
-                vel[s][j] =
-                    p.eta * vel[s][j] + rp * p.phi_p * (pbest[s][j] - x[s][j]) + rg * p.phi_g * (pbest[g][j] - x[s][j]);
-                x[s][j] += vel[s][j].clamp(-step_max[j], step_max[j]);
+                q.vel[j] = p.eta * q.vel[j] + rp * p.phi_p * (q.pbest[j] - q.x[j]) + rg * p.phi_g * (best[j] - q.x[j]);
+                q.x[j] += q.vel[j].clamp(-step_max[j], step_max[j]);
             }
-            x[s][2] = x[s][2].max(1.0);
-            x[s][3] = x[s][3].max(1.0);
+            q.x[2] = q.x[2].max(1.0);
+            q.x[3] = q.x[3].max(1.0);
         }
     }
 
-    let gbest = pbest[g];
+    let gbest = sw[g].pbest;
     let mut particles = Vec::with_capacity(n);
-    for s in 0..n {
-        if pbest_f[s] >= p.sigma_0 || s == g {
-            particles.push(pbest[s]);
+    for (s, q) in sw.iter().enumerate() {
+        if q.pbest_f >= p.sigma_0 || s == g {
+            particles.push(q.pbest);
         } else if p.resample == Resample::Global {
             particles.push(gbest);
         }
     }
-    SwarmResult { particles, gbest, gbest_fh: pbest_fh[g], with_appearance: appearance.is_some() }
+    SwarmResult { particles, gbest, gbest_fh: sw[g].pbest_fh, with_appearance: appearance.is_some() }
 }
 
 #[cfg(test)]
