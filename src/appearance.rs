@@ -96,6 +96,12 @@ impl<'a> ImageView<'a> {
         self.height
     }
 
+    /// Which view this is: buffer address, length, width, height and stride. Two views with
+    /// the same identity read the same pixels.
+    pub fn identity(&self) -> [usize; 5] {
+        [self.data.as_ptr() as usize, self.data.len(), self.width, self.height, self.stride]
+    }
+
     /// Luma at a pixel, coordinates clamped to the image.
     #[inline]
     fn luma(&self, x: isize, y: isize) -> f32 {

@@ -124,13 +124,32 @@ pub struct Tracker {
     next_uid: u64,
     next_id: u64,
     frames_seen: u64,
+    /// Counts steps and resets, so a [`Prepared`] stage made before either is not used.
+    generation: u64,
+}
+
+/// Particle sampling and PSO of every track for one frame (see [`Tracker::prepare`]).
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    frame: u64,
+    generation: u64,
+    image: Option<[usize; 5]>,
+    predicted: Vec<State>,
+    plans: Vec<Plan>,
+}
+
+impl Prepared {
+    /// The frame it was prepared for.
+    pub fn frame(&self) -> u64 {
+        self.frame
+    }
 }
 
 impl Tracker {
     /// A tracker with validated parameters and a seed.
     pub fn new(params: Params, seed: u64) -> Result<Self, ParamError> {
         params.validate()?;
-        Ok(Tracker { params, seed, tracks: Vec::new(), next_uid: 1, next_id: 1, frames_seen: 0 })
+        Ok(Tracker { params, seed, tracks: Vec::new(), next_uid: 1, next_id: 1, frames_seen: 0, generation: 0 })
     }
 
     /// The parameters in use.
@@ -149,6 +168,7 @@ impl Tracker {
         self.next_uid = 1;
         self.next_id = 1;
         self.frames_seen = 0;
+        self.generation += 1;
     }
 
     /// One frame on the calling thread.
@@ -158,16 +178,19 @@ impl Tracker {
 
     /// One frame, fanning per-target sampling and PSO out through `fan`.
     pub fn step_with<E: Fanout>(&mut self, input: &FrameInput<'_>, fan: &E) -> StepOutput {
-        let p = self.params.clone();
-        self.frames_seen += 1;
-        let (dets, rejected) = filter_detections(input.detections, p.min_conf);
+        self.step_prepared(input, None, fan)
+    }
+
+    /// The first stage of a step, particle sampling and PSO of every track for `frame`: the
+    /// part that needs no detections. A caller that knows the next frame id (and holds its
+    /// image, if any) can run it before the detections arrive, while the detector is still at
+    /// work, and pass it to [`Tracker::step_prepared`]; the tracks come out the same as from
+    /// [`Tracker::step_with`].
+    pub fn prepare<E: Fanout>(&self, frame: u64, image: Option<ImageView<'_>>, fan: &E) -> Prepared {
+        let p = &self.params;
         let layout =
             HogLayout { cells_x: p.hog_cells.0, cells_y: p.hog_cells.1, bins: p.hog_bins, samples: p.hog_samples };
-        let image = input.image;
-        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
-
-        // 1. Particle sampling and PSO, one independent job per target.
-        let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, &p)).collect();
+        let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, p)).collect();
         let neighbours = if p.variant == Variant::Super {
             neighbour_lists(&self.tracks, &predicted, 1.0)
         } else {
@@ -175,7 +198,6 @@ impl Tracker {
         };
         let tracks = &self.tracks;
         let seed = self.seed;
-        let frame = input.frame;
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
             let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
@@ -185,7 +207,7 @@ impl Tracker {
                         ParticleInit::FromParticles if !t.particles.is_empty() => t.particles[s % t.particles.len()],
                         _ => t.x,
                     };
-                    sample(&from, &t.v, &p, &mut rng).0
+                    sample(&from, &t.v, p, &mut rng).0
                 })
                 .collect();
             if p.variant == Variant::Simple {
@@ -206,9 +228,41 @@ impl Tracker {
                 layout,
             };
             let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
-            let r = optimise(&init, &ctx, &p, &mut prng);
+            let r = optimise(&init, &ctx, p, &mut prng);
             Plan { particles: r.particles, gbest: r.gbest, gbest_fh: r.gbest_fh, evidence: r.with_appearance }
         });
+
+        Prepared { frame, generation: self.generation, image: image.map(|i| i.identity()), predicted, plans }
+    }
+
+    /// One frame, with its first stage from [`Tracker::prepare`] when `prepared` was made by
+    /// this tracker in its current state for this frame and the same image view; otherwise
+    /// (or with `None`) the stage runs here.
+    pub fn step_prepared<E: Fanout>(
+        &mut self,
+        input: &FrameInput<'_>,
+        prepared: Option<Prepared>,
+        fan: &E,
+    ) -> StepOutput {
+        let image = input.image;
+        let prepared = match prepared {
+            Some(pr)
+                if pr.frame == input.frame
+                    && pr.generation == self.generation
+                    && pr.image == image.map(|i| i.identity()) =>
+            {
+                pr
+            }
+            _ => self.prepare(input.frame, image, fan),
+        };
+        self.generation += 1;
+        let Prepared { predicted, plans, .. } = prepared;
+        let p = self.params.clone();
+        self.frames_seen += 1;
+        let (dets, rejected) = filter_detections(input.detections, p.min_conf);
+        let layout =
+            HogLayout { cells_x: p.hog_cells.0, cells_y: p.hog_cells.1, bins: p.hog_bins, samples: p.hog_samples };
+        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
 
         // 2. Target-oriented cost matrix with a gate, then Hungarian assignment.
         let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, &p);
@@ -459,6 +513,40 @@ mod tests {
             assert_eq!(ids.first().unwrap(), &vec![1, 2], "{v:?}");
             assert_eq!(ids.last().unwrap(), &vec![1, 2], "{v:?}");
         }
+    }
+
+    #[test]
+    fn a_stage_prepared_ahead_gives_the_same_tracks() {
+        use crate::sim::{generate, render, Scene};
+        // Rendered frames with every fourth list missing: weak tracks then follow their
+        // swarms' appearance-backed best, so the tracks depend on the prepared stage.
+        let seq = generate(Scene::Barn, 24, 5);
+        let mut buf = Vec::new();
+        let (mut a, mut b) = (Tracker::new(Params::default(), 3).unwrap(), Tracker::new(Params::default(), 3).unwrap());
+        let mut weak = 0;
+        for (k, sf) in seq.frames.iter().enumerate() {
+            render(&seq, k, &mut buf);
+            let img = ImageView::new(&buf, seq.width, seq.height, seq.width * 3, crate::PixelFormat::Rgb8).unwrap();
+            let f = k as u64 + 1;
+            let dets: &[Detection] = if f % 4 == 0 { &[] } else { &sf.detections };
+            let input = FrameInput { frame: f, detections: dets, image: Some(img), image_size: None };
+            // Some stages are prepared for the wrong frame or without the image: they are redone.
+            let pr = match f % 3 {
+                0 => b.prepare(f + 1, Some(img), &Sequential),
+                1 => b.prepare(f, None, &Sequential),
+                _ => b.prepare(f, Some(img), &Sequential),
+            };
+            let (x, y) = (a.step(&input).tracks, b.step_prepared(&input, Some(pr), &Sequential).tracks);
+            weak += x.iter().filter(|t| t.state == TrackState::Weak).count();
+            assert_eq!(x, y, "frame {f}");
+        }
+        assert!(weak > 0);
+        // A stage prepared before a step is stale after it.
+        let stale = b.prepare(25, None, &Sequential);
+        let input = FrameInput { frame: 25, detections: &[], image: None, image_size: None };
+        a.step(&input);
+        b.step(&input);
+        assert_eq!(a.step(&input).tracks, b.step_prepared(&input, Some(stale), &Sequential).tracks);
     }
 
     #[test]

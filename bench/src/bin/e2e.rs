@@ -2,7 +2,11 @@
 //! over real iceoryx2 services, daemons booted in-process through `gentrackd::run_all`, each
 //! peer on its own thread with its own node.
 //!
-//! usage: e2e [--cameras N] [--frames] [--fps F] [--lists K] [--variant V] [--spin-us US] [--soak-every SECS]
+//! usage: e2e [--cameras N] [--frames] [--inference-us US] [--fps F] [--lists K] [--variant V] [--spin-us US]
+//!            [--soak-every SECS]
+//!
+//! With --inference-us each detection list follows its frame after that long, as a detector's
+//! inference would (the list carries the frame's capture stamp, so e2e includes that wait).
 //!
 //! With --soak-every, a line with the process's resident memory and the number of iceoryx2
 //! files under /dev/shm is printed every SECS seconds while the run lasts (the soak test).
@@ -42,6 +46,7 @@ fn main() {
     let fps: f64 = get("--fps").map(|v| v.parse().unwrap()).unwrap_or(30.0);
     let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
     let spin_us: u64 = get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(0);
+    let inference = Duration::from_micros(get("--inference-us").map(|v| v.parse().unwrap()).unwrap_or(0));
     let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
     let prefix = format!("gte2e{}_", std::process::id());
 
@@ -120,7 +125,7 @@ fn main() {
     let replays: Vec<_> = (0..cameras)
         .map(|c| {
             let (prefix, seq, frames) = (prefix.clone(), seq.clone(), frames.clone());
-            std::thread::spawn(move || replay(&prefix, &format!("cam{c}"), &seq, &frames, fps))
+            std::thread::spawn(move || replay(&prefix, &format!("cam{c}"), &seq, &frames, fps, inference))
         })
         .collect();
     for r in replays {
@@ -144,10 +149,15 @@ fn main() {
     }
     let tracked: u64 = sums.iter().map(|s| s.frames).sum();
     let missing: u64 = sums.iter().map(|s| s.frames_missing).sum();
-    let d99 = sums.iter().map(|s| s.end_to_end.p99_us).fold(0.0, f64::max);
-    let d50 = sums.iter().map(|s| s.end_to_end.p50_us).fold(0.0, f64::max);
+    let worst = |f: &dyn Fn(&gentrackd::RunSummary) -> f64| sums.iter().map(f).fold(0.0, f64::max);
+    let (d50, d99) = (worst(&|s| s.end_to_end.p50_us), worst(&|s| s.end_to_end.p99_us));
+    let (i50, i99) = (worst(&|s| s.ingest.p50_us), worst(&|s| s.ingest.p99_us));
+    let (s50, s99) = (worst(&|s| s.step.p50_us), worst(&|s| s.step.p99_us));
+    let p50 = worst(&|s| s.prepare.p50_us);
+    let (f50, f99) = (worst(&|s| s.full_step.p50_us), worst(&|s| s.full_step.p99_us));
+    println!("| cameras | frames | fps | sent | received | tracked | gaps | no-frame | daemon e2e p50 | p99 | ingest p50 | p99 | daemon step p50 | p99 | ahead p50 | whole step at fps p50 | p99 | subscriber p50 | p99 | p99.9 | max | offline step p50 | p99 |");
     println!(
-        "| {cameras} | {} | {fps} | {} | {received} | {tracked} | {gaps} | {missing} | {d50:.0} | {d99:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |",
+        "| {cameras} | {} | {fps} | {} | {received} | {tracked} | {gaps} | {missing} | {d50:.0} | {d99:.0} | {i50:.0} | {i99:.0} | {s50:.0} | {s99:.0} | {p50:.0} | {f50:.0} | {f99:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |",
         if with_frames { "1920x1080 RGB" } else { "none" },
         lists * cameras,
         us(&e2e, 0.5),
@@ -163,7 +173,14 @@ fn node(prefix: &str) -> Node<ipc::Service> {
     NodeBuilder::new().config(&wire::config(prefix).unwrap()).create::<ipc::Service>().unwrap()
 }
 
-fn replay(prefix: &str, camera: &str, seq: &gentrack::sim::Sequence, frames: &[Vec<u8>], fps: f64) {
+fn replay(
+    prefix: &str,
+    camera: &str,
+    seq: &gentrack::sim::Sequence,
+    frames: &[Vec<u8>],
+    fps: f64,
+    inference: Duration,
+) {
     let node = node(prefix);
     let svc = wire::Services::open(&node, camera).unwrap();
     let dp = svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
@@ -199,11 +216,19 @@ fn replay(prefix: &str, camera: &str, seq: &gentrack::sim::Sequence, frames: &[V
             };
             s.send().unwrap();
             fnote.notify().unwrap();
+            // A detector's inference between the frame and its detections.
+            if !inference.is_zero() {
+                std::thread::sleep(inference);
+            }
         }
-        let mut s = dp.loan_slice_uninit(f.detections.len()).unwrap();
+        // The list is written into its loaned sample, then stamped (without a frame) and sent.
+        let s = dp.loan_slice_uninit(f.detections.len()).unwrap();
+        let mut s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
+        if frames.is_empty() {
+            capture_ns = wire::monotonic_ns();
+        }
         *s.user_header_mut() =
             wire::DetectionListHeader { frame_id, capture_ns, image_width: W as u32, image_height: H as u32 };
-        let s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
         s.send().unwrap();
         dn.notify().unwrap();
     }

@@ -124,8 +124,10 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
             std::thread::sleep(wait);
         }
         // The capture stamp is taken once the frame is in shared memory, as a camera writing
-        // into a loaned sample would have it; without frames, just before publishing.
-        let mut capture_ns = wire::monotonic_ns();
+        // into a loaned sample would have it; without frames, once the list is written into
+        // its loaned sample, just before it is sent.
+        let mut capture_ns = 0;
+        let mut have_frame = false;
         if with_frames {
             let img: Option<(Vec<u8>, u32, u32, u32, wire::WirePixelFormat)> = if let Some(seq) = &sim {
                 render(seq, k, &mut buf);
@@ -157,14 +159,18 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
                     wire::FrameHeader { frame_id, capture_ns, width: w, height: h, stride, pixel_format: fmt as u32 };
                 s.send()?;
                 frame_note.notify()?;
+                have_frame = true;
                 buf = data;
             }
         }
         let n = frame_dets.len().min(wire::MAX_DETECTIONS);
-        let mut s = det_pub.loan_slice_uninit(n)?;
+        let s = det_pub.loan_slice_uninit(n)?;
+        let mut s = s.write_from_fn(|i| wire::WireDetection::from_core(&frame_dets[i]));
+        if !have_frame {
+            capture_ns = wire::monotonic_ns();
+        }
         let (w, h) = size.unwrap_or((0, 0));
         *s.user_header_mut() = wire::DetectionListHeader { frame_id, capture_ns, image_width: w, image_height: h };
-        let s = s.write_from_fn(|i| wire::WireDetection::from_core(&frame_dets[i]));
         s.send()?;
         det_note.notify()?;
     }

@@ -85,6 +85,17 @@ pub struct RunSummary {
     pub frames_evicted: u64,
     /// Capture-to-publish latency over the whole run.
     pub end_to_end: LatencyTotals,
+    /// Capture to the daemon holding the list (the ingest stage) over the whole run.
+    pub ingest: LatencyTotals,
+    /// The tracker's step inside the daemon over the whole run, from the detections to the
+    /// tracks (the stage prepared ahead excluded): at the camera's frame rate rather than back
+    /// to back, so with the caches as a real stream leaves them.
+    pub step: LatencyTotals,
+    /// The stage run ahead of each list (particle sampling and PSO, see
+    /// `gentrack::Tracker::prepare`), off the latency path.
+    pub prepare: LatencyTotals,
+    /// The whole tracker step per list inside the daemon: the stage run ahead plus the rest.
+    pub full_step: LatencyTotals,
 }
 
 /// Whole-run latency percentiles in microseconds.
@@ -106,6 +117,11 @@ struct Pending {
 
 type FrameSample = iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>;
 
+fn totals(h: &Histogram<u64>) -> LatencyTotals {
+    let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
+    LatencyTotals { p50_us: q(0.5), p99_us: q(0.99), p999_us: q(0.999), max_us: h.max() as f64 / 1000.0 }
+}
+
 fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds")
 }
@@ -126,6 +142,10 @@ struct Latency {
     step: Histogram<u64>,
     e2e: Histogram<u64>,
     e2e_all: Histogram<u64>,
+    ingest_all: Histogram<u64>,
+    step_all: Histogram<u64>,
+    prepare_all: Histogram<u64>,
+    full_all: Histogram<u64>,
     since: Instant,
     frames_at: u64,
 }
@@ -165,8 +185,18 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     let fan = Threads(cfg.threads.max(1));
     let mut pending: VecDeque<Pending> = VecDeque::new();
     let mut frames: VecDeque<FrameSample> = VecDeque::new();
-    let mut lat =
-        Latency { ingest: hist(), step: hist(), e2e: hist(), e2e_all: hist(), since: Instant::now(), frames_at: 0 };
+    let mut lat = Latency {
+        ingest: hist(),
+        step: hist(),
+        e2e: hist(),
+        e2e_all: hist(),
+        ingest_all: hist(),
+        step_all: hist(),
+        prepare_all: hist(),
+        full_all: hist(),
+        since: Instant::now(),
+        frames_at: 0,
+    };
     let mut sum = RunSummary { dead_nodes_cleaned: cleaned.cleanups, ..Default::default() };
     let mut rej = validate::Rejections::default();
     let mut limit = validate::RateLimit::new(Duration::from_secs(1));
@@ -174,6 +204,12 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     let mut detector_seen = false;
     let (mut last_arrival, mut period): (Option<Instant>, Option<Duration>) = (None, None);
     let mut sequence = 0u64;
+    // Particle sampling and PSO for the next list, run ahead of its detections: right after a
+    // publish when no frames are expected, else as soon as the next frame is here.
+    let mut ahead: Option<gentrack::Prepared> = None;
+    let mut ahead_for: Option<(u64, bool)> = None;
+    let mut last_tracked: Option<u64> = None;
+    let mut ahead_ns = 0u64;
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
 
     let publish_stats = |sum: &RunSummary, rej: &validate::Rejections, lat: &mut Latency| {
@@ -244,8 +280,14 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                 .then_some((p.header.image_width as f64, p.header.image_height as f64));
             let t0 = Instant::now();
             let input = FrameInput { frame: p.header.frame_id, detections: &p.detections, image, image_size: size };
-            let out = tracker.step_with(&input, &fan);
-            lat.step.record((t0.elapsed().as_nanos() as u64).max(1)).ok();
+            let used = ahead.as_ref().is_some_and(|a| a.frame() == want);
+            let out = tracker.step_prepared(&input, ahead.take(), &fan);
+            ahead_for = None;
+            last_tracked = Some(want);
+            let step_ns = (t0.elapsed().as_nanos() as u64).max(1);
+            lat.step.record(step_ns).ok();
+            lat.step_all.record(step_ns).ok();
+            lat.full_all.record(step_ns + if used { ahead_ns } else { 0 }).ok();
             sum.frames += 1;
             sum.rejected += out.rejected as u64;
             // Frames at or before this list are of no further use.
@@ -279,6 +321,29 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         }
         if stop {
             break;
+        }
+        // The next list's first stage, while its detections are still being made.
+        if let (Some(last), true) = (last_tracked, pending.is_empty()) {
+            let next = last + 1;
+            let frame = frames.iter().find(|f| f.user_header().frame_id == next);
+            let want_image = frame.is_some();
+            if ahead_for.is_none_or(|(id, with_image)| id != next || (want_image && !with_image))
+                && (want_image || cfg.frame_wait.is_zero())
+            {
+                let image = frame.and_then(|f| {
+                    let h = f.user_header();
+                    let fmt = wire::WirePixelFormat::from_u32(h.pixel_format)?;
+                    ImageView::new(f.payload(), h.width as usize, h.height as usize, h.stride as usize, fmt.to_core())
+                        .ok()
+                });
+                let t0 = Instant::now();
+                ahead = Some(tracker.prepare(next, image, &fan));
+                ahead_ns = (t0.elapsed().as_nanos() as u64).max(1);
+                lat.prepare_all.record(ahead_ns).ok();
+                ahead_for = Some((next, want_image));
+                // A frame may have come meanwhile: look again before sleeping.
+                continue;
+            }
         }
         // While lists flow at a steady rate, sleep until shortly before the next one is due and
         // poll for it from there: waking a sleeping thread costs this machine about 100 us,
@@ -343,7 +408,9 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             };
             let header = *s.user_header();
             let now = Instant::now();
-            lat.ingest.record(wire::monotonic_ns().saturating_sub(header.capture_ns).max(1)).ok();
+            let ingest_ns = wire::monotonic_ns().saturating_sub(header.capture_ns).max(1);
+            lat.ingest.record(ingest_ns).ok();
+            lat.ingest_all.record(ingest_ns).ok();
             detector_seen = true;
             if let Some(last) = last_arrival {
                 let gap = now.duration_since(last);
@@ -440,9 +507,11 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         }
     }
     publish_stats(&sum, &rej, &mut lat);
-    let q = |x: f64| lat.e2e_all.value_at_quantile(x) as f64 / 1000.0;
-    sum.end_to_end =
-        LatencyTotals { p50_us: q(0.5), p99_us: q(0.99), p999_us: q(0.999), max_us: lat.e2e_all.max() as f64 / 1000.0 };
+    sum.end_to_end = totals(&lat.e2e_all);
+    sum.ingest = totals(&lat.ingest_all);
+    sum.step = totals(&lat.step_all);
+    sum.prepare = totals(&lat.prepare_all);
+    sum.full_step = totals(&lat.full_all);
     sum.rejections = rej;
     sum.rejected += rej.detections();
     if let Some(path) = &cfg.histogram_log {
