@@ -45,7 +45,8 @@ fn main() {
     let with_frames = args.iter().any(|a| a == "--frames");
     let fps: f64 = get("--fps").map(|v| v.parse().unwrap()).unwrap_or(30.0);
     let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
-    let spin_us: u64 = get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(0);
+    let spin_us: u64 =
+        get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(gentrackd::DEFAULT_SPIN.as_micros() as u64);
     let inference = Duration::from_micros(get("--inference-us").map(|v| v.parse().unwrap()).unwrap_or(0));
     let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
     let prefix = format!("gte2e{}_", std::process::id());

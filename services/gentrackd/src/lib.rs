@@ -17,6 +17,12 @@ use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// The default of [`DaemonConfig::spin`]: off. On this project's 2-core VM polling lowered the
+/// median capture-to-publish latency (155 -> 90 us) but made p99 worse and unstable (369-478 us
+/// without, 440-1674 us with 1000 us of polling), as the hypervisor takes a polling vCPU away
+/// (bench/README.md). On a machine with a core to spare it may be worth turning on.
+pub const DEFAULT_SPIN: Duration = Duration::ZERO;
+
 /// What one daemon serves.
 #[derive(Debug, Clone)]
 pub struct DaemonConfig {
@@ -40,8 +46,10 @@ pub struct DaemonConfig {
     /// Most detections a list may carry; the rest are rejected and counted.
     pub max_detections: usize,
     /// While lists arrive at a steady rate, poll for the next one from this long before it is
-    /// due (and at most twice this long) instead of sleeping. Off (zero) by default: on this
-    /// 2-core machine polling took CPU from the detector and raised p99 (bench/README.md).
+    /// due (and at most this long after) instead of sleeping: waking a sleeping thread costs
+    /// this machine 80-100 us at the median and far more at p99. Costs a core for about
+    /// 2 x spin + 1 ms per list while a stream flows (epoll's millisecond grain), nothing when
+    /// idle. [`run_all`] turns it off when more cameras poll than half the cores.
     pub spin: Duration,
     /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
     pub histogram_log: Option<std::path::PathBuf>,
@@ -61,7 +69,7 @@ impl DaemonConfig {
             stats_interval: Duration::from_secs(1),
             histogram_log: None,
             max_detections: wire::MAX_DETECTIONS,
-            spin: Duration::ZERO,
+            spin: DEFAULT_SPIN,
         }
     }
 }
@@ -116,6 +124,9 @@ struct Pending {
 }
 
 type FrameSample = iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>;
+
+/// The resolution of the WaitSet's timeout (epoll's, in milliseconds, rounded up).
+const EPOLL_GRAIN: Duration = Duration::from_millis(1);
 
 fn totals(h: &Histogram<u64>) -> LatencyTotals {
     let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
@@ -362,8 +373,11 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             .map(|p| cfg.frame_wait.saturating_sub(p.received.elapsed()))
             .unwrap_or(Duration::from_millis(200))
             .max(Duration::from_micros(100));
+        // epoll, under the WaitSet, rounds a timeout up to whole milliseconds: wait one grain
+        // less than the time to the polling start, and poll from whenever the wait ends.
         if let Some(at) = spin_from {
-            timeout = timeout.min(at.saturating_duration_since(now)).max(Duration::from_micros(1));
+            let until = at.saturating_duration_since(now);
+            timeout = if until > EPOLL_GRAIN { timeout.min(until - EPOLL_GRAIN) } else { Duration::ZERO };
         }
         let mut tick = false;
         let r = waitset
@@ -382,9 +396,10 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             )
             .context("waitset")?;
         if let Some(at) = spin_from {
-            if Instant::now() >= at {
+            if Instant::now() + EPOLL_GRAIN >= at {
                 let give_up = at + 2 * cfg.spin;
                 while !det_sub.has_samples().unwrap_or(true)
+                    && !frame_sub.has_samples().unwrap_or(true)
                     && Instant::now() < give_up
                     && !shutdown.load(Ordering::Relaxed)
                 {
@@ -527,6 +542,10 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
 /// started again after a second; the other cameras go on. Returns each camera's totals of its
 /// last run.
 pub fn run_all(cfgs: &[DaemonConfig], shutdown: &AtomicBool) -> Result<Vec<RunSummary>> {
+    // Polling cameras need a core each besides the detector's: four polling cameras on two
+    // cores raised p99 from 447 to 1845 us (bench/README.md), so then nobody polls.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cfgs = without_excess_polling(cfgs, cores);
     std::thread::scope(|s| {
         let handles: Vec<_> = cfgs
             .iter()
@@ -547,6 +566,18 @@ pub fn run_all(cfgs: &[DaemonConfig], shutdown: &AtomicBool) -> Result<Vec<RunSu
     })
 }
 
+/// The configurations to serve on `cores` cores: as given, or with polling off for every camera
+/// when more would poll than half the cores (at least one may).
+fn without_excess_polling(cfgs: &[DaemonConfig], cores: usize) -> Vec<DaemonConfig> {
+    let polling = cfgs.iter().filter(|c| !c.spin.is_zero()).count();
+    if polling > (cores / 2).max(1) {
+        tracing::warn!(polling, cores, "more cameras would poll than half the cores: polling (spin_us) is off");
+        cfgs.iter().cloned().map(|c| DaemonConfig { spin: Duration::ZERO, ..c }).collect()
+    } else {
+        cfgs.to_vec()
+    }
+}
+
 fn write_histogram_log(path: &std::path::Path, h: &Histogram<u64>) -> Result<()> {
     use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
     use hdrhistogram::serialization::V2DeflateSerializer;
@@ -559,4 +590,20 @@ fn write_histogram_log(path: &std::path::Path, h: &Histogram<u64>) -> Result<()>
         .map_err(|e| anyhow!("{e:?}"))?;
     w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Tag::new("e2e")).map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polling_is_off_when_cameras_outnumber_half_the_cores() {
+        let cam =
+            |name: &str, spin_us: u64| DaemonConfig { spin: Duration::from_micros(spin_us), ..DaemonConfig::new(name) };
+        let one = [cam("a", 1000), cam("b", 0)];
+        assert_eq!(without_excess_polling(&one, 2)[0].spin, Duration::from_micros(1000));
+        let four: Vec<_> = (0..4).map(|k| cam(&format!("c{k}"), 1000)).collect();
+        assert!(without_excess_polling(&four, 2).iter().all(|c| c.spin.is_zero()));
+        assert!(without_excess_polling(&four, 8).iter().all(|c| !c.spin.is_zero()));
+    }
 }

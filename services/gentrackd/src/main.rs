@@ -28,7 +28,7 @@ struct Args {
     #[arg(long)]
     iox_prefix: Option<String>,
     /// Poll for the next list from this many microseconds before it is due (0: always sleep).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = gentrackd::DEFAULT_SPIN.as_micros() as u64)]
     spin_us: u64,
     /// Serve the cameras of this TOML file (see deploy/gentrackd.toml); other flags but
     /// --iox-prefix are then ignored.
