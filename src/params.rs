@@ -184,7 +184,9 @@ pub struct Params {
     pub border_margin: f64,
     /// Extra age added per frame by the entrance penalty.
     pub border_age_step: u32,
-    /// Output policy: a weak track is reported for at most this many frames after its last match.
+    /// Output policy: a weak track is reported for at most this many frames after its last match,
+    /// recovered (eq. 25) or not: recovery keeps a track alive for its next match, but reporting
+    /// recovered tracks beyond this added false positives with frames (bench/README.md).
     pub report_weak_frames: u32,
     /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
     pub nei_expand: f64,

@@ -354,7 +354,7 @@ impl Tracker {
             let report = match t.state {
                 TrackState::Strong => t.hits >= p.min_hits || t.id.is_some(),
                 TrackState::New => p.min_hits <= 1 || warmup,
-                TrackState::Weak => t.id.is_some() && (t.misses <= p.report_weak_frames || t.recovered),
+                TrackState::Weak => t.id.is_some() && t.misses <= p.report_weak_frames,
             };
             if !report {
                 continue;
