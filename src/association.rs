@@ -8,14 +8,22 @@ use pathfinding::matrix::Matrix;
 /// Motion consistency cost of eq. 30 averaged over a target's particles:
 /// (1/S) sum_s C_IoU(X^s, det) * C_d(X^s, det).
 pub fn motion_cost(particles: &[State], det: &Bbox) -> f64 {
+    let diagonals: Vec<f64> = particles.iter().map(|s| Bbox::from_state(s).diagonal()).collect();
+    motion_cost_with(particles, &diagonals, det)
+}
+
+/// [`motion_cost`] with the particles' box diagonals given, as a track compares the same
+/// particles with many detections (same values, fewer square roots).
+pub fn motion_cost_with(particles: &[State], diagonals: &[f64], det: &Bbox) -> f64 {
     if particles.is_empty() {
         return 1.0;
     }
+    let det_diag = det.diagonal();
     let mut sum = 0.0;
-    for s in particles {
+    for (s, &diag) in particles.iter().zip(diagonals) {
         let b = Bbox::from_state(s);
         let c_iou = 1.0 - b.iou(det);
-        let d_o = b.max_distance(det).max(1e-9);
+        let d_o = (diag + det_diag).max(1e-9);
         let c_d = b.state_distance(det).min(d_o) / d_o;
         sum += c_iou * c_d;
     }

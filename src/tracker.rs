@@ -2,7 +2,7 @@
 //! association, and state updates of strong, weak and new tracks.
 
 use crate::appearance::{hog, HogLayout, ImageView};
-use crate::association::{assign, motion_cost, Pair};
+use crate::association::{assign, motion_cost_with, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
@@ -398,17 +398,18 @@ fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec
     let n = tracks.len();
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| predicted[a][0].total_cmp(&predicted[b][0]).then(a.cmp(&b)));
-    let max_r = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).fold(0.0, f64::max);
+    let radius: Vec<f64> = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).collect();
+    let max_r = radius.iter().copied().fold(0.0, f64::max);
     let mut out = vec![Vec::new(); n];
     for (k, &i) in order.iter().enumerate() {
-        let r = Bbox::from_state(&predicted[i]).diagonal() * scale;
+        let r = radius[i];
         let (ui, vi) = (predicted[i][0], predicted[i][1]);
         for &j in order[k + 1..].iter() {
             let du = predicted[j][0] - ui;
             if du > max_r {
                 break;
             }
-            let rj = Bbox::from_state(&predicted[j]).diagonal() * scale;
+            let rj = radius[j];
             let d = (du * du + (predicted[j][1] - vi).powi(2)).sqrt();
             if d < r {
                 out[i].push(j);
@@ -449,19 +450,23 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
     let max_det_w = dets.iter().map(|d| d.bbox.w).fold(0.0, f64::max);
     let max_det_h = dets.iter().map(|d| d.bbox.h).fold(0.0, f64::max);
     let mut pairs = Vec::new();
+    let mut diagonals = Vec::new();
     for (i, t) in tracks.iter().enumerate() {
         let pb = Bbox::from_state(&predicted[i]);
         let gate = t.gate(p);
         // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
         // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
         let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
+        diagonals.clear();
         for s in &plans[i].particles {
             let b = Bbox::from_state(s);
             su = su.max((b.u - pb.u).abs());
             sv = sv.max((b.v - pb.v).abs());
             mw = mw.max(b.w);
             mh = mh.max(b.h);
-            md = md.max(b.diagonal());
+            let d = b.diagonal();
+            md = md.max(d);
+            diagonals.push(d);
         }
         let far = gate * (md + max_det_diag);
         let reach_u = su + ((mw + max_det_w) / 2.0).max(far);
@@ -475,7 +480,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             if (d.bbox.v - pb.v).abs() > reach_v {
                 continue;
             }
-            let cm = motion_cost(&plans[i].particles, &d.bbox);
+            let cm = motion_cost_with(&plans[i].particles, &diagonals, &d.bbox);
             if cm > gate {
                 continue;
             }

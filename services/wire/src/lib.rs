@@ -177,7 +177,8 @@ pub struct StatsSnapshot {
     pub dropped: u64,
     /// Detections rejected as invalid.
     pub rejected_detections: u64,
-    /// Stages: capture to receipt by the daemon, the tracker step, and capture to publish.
+    /// Stages: capture to receipt by the daemon, the tracker step once the detections are there
+    /// (the stage run ahead of them excluded), and capture to publish.
     pub ingest: LatencySummary,
     pub step: LatencySummary,
     pub end_to_end: LatencySummary,
