@@ -22,3 +22,4 @@ cmp -s "$out/tap.txt" "$out/offline.txt" && echo "identical to gentrack track" |
 echo "tap latency (capture -> receipt): $(cat "$out/lat.json")"
 grep -o 'stats.*' "$out/daemon.log" | tail -2 | sed 's/\x1b\[[0-9;]*m//g'
 rm -rf "$out"
+rm -f /dev/shm/${p}*.global_mgmt  # the one file iceoryx2 keeps per prefix

@@ -148,6 +148,7 @@ fn main() {
         s.join().unwrap();
         println!("soak end: rss={} KiB; iceoryx2 files under /dev/shm with this run's prefix: before {shm_before}, after all ports closed {}", rss_kib(), shm_files(&prefix));
     }
+    wire::remove_prefix_files(&prefix);
     let tracked: u64 = sums.iter().map(|s| s.frames).sum();
     let missing: u64 = sums.iter().map(|s| s.frames_missing).sum();
     let worst = |f: &dyn Fn(&gentrackd::RunSummary) -> f64| sums.iter().map(f).fold(0.0, f64::max);

@@ -10,6 +10,15 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// Removes the prefix's leftover iceoryx2 file from /dev/shm when the test ends.
+struct ShmCleanup(String);
+
+impl Drop for ShmCleanup {
+    fn drop(&mut self) {
+        gentrack_wire::remove_prefix_files(&self.0);
+    }
+}
+
 fn python() -> Option<String> {
     let py = std::env::var("GENTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
     let ok = Command::new(&py).args(["-c", "import iceoryx2"]).output().map(|o| o.status.success()).unwrap_or(false);
@@ -49,6 +58,7 @@ fn python_layouts_match_the_wire_crate() {
 fn a_python_detector_is_tracked_by_the_daemon() {
     let Some(py) = python() else { return };
     let prefix = format!("gtpy{}_", std::process::id());
+    let _shm = ShmCleanup(prefix.clone());
     let mut cfg = DaemonConfig::new("pycam");
     cfg.iox_prefix = prefix.clone();
     cfg.frame_wait = Duration::from_millis(500);

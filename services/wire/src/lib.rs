@@ -225,6 +225,22 @@ pub fn config(prefix: &str) -> Result<Config, String> {
     Ok(c)
 }
 
+/// Removes what iceoryx2 keeps under /dev/shm for `prefix` after every port and node of it is
+/// gone: one 16-byte `*.global_mgmt` file per prefix. For short-lived prefixes (tests, the
+/// demo, benchmarks); call it only when no process uses the prefix any more. Returns how many
+/// files it removed.
+pub fn remove_prefix_files(prefix: &str) -> usize {
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
+    dir.flatten()
+        .filter(|e| {
+            let n = e.file_name();
+            let n = n.to_string_lossy();
+            !prefix.is_empty() && n.starts_with(prefix) && n.ends_with(".global_mgmt")
+        })
+        .filter(|e| std::fs::remove_file(e.path()).is_ok())
+        .count()
+}
+
 /// The prefix from `--iox-prefix`, else `GENTRACK_IOX_PREFIX`, else `gentrack_`.
 pub fn prefix_from(arg: Option<&str>) -> String {
     arg.map(str::to_string).or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok()).unwrap_or_else(|| "gentrack_".into())

@@ -29,6 +29,15 @@ pub fn prefix(name: &str) -> String {
     format!("gtt{}{name}_", std::process::id())
 }
 
+/// Removes the prefix's leftover iceoryx2 file from /dev/shm when the test ends.
+pub struct ShmCleanup(pub String);
+
+impl Drop for ShmCleanup {
+    fn drop(&mut self) {
+        gentrack_wire::remove_prefix_files(&self.0);
+    }
+}
+
 /// Waits for `c`, killing it and failing the test after `limit`.
 pub fn wait(mut c: Child, limit: Duration) -> ExitStatus {
     let t0 = Instant::now();
