@@ -3,6 +3,7 @@
 //! peer on its own thread with its own node.
 //!
 //! usage: e2e [--cameras N] [--frames] [--inference-us US] [--fps F] [--lists K] [--variant V] [--spin-us US]
+//!            [--threads N]
 //!            [--soak-every SECS]
 //!
 //! With --inference-us each detection list follows its frame after that long, as a detector's
@@ -47,6 +48,7 @@ fn main() {
     let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
     let spin_us: u64 =
         get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(gentrackd::DEFAULT_SPIN.as_micros() as u64);
+    let threads: usize = get("--threads").map(|v| v.parse().unwrap()).unwrap_or(1);
     let inference = Duration::from_micros(get("--inference-us").map(|v| v.parse().unwrap()).unwrap_or(0));
     let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
     let prefix = format!("gte2e{}_", std::process::id());
@@ -87,6 +89,7 @@ fn main() {
             d.params = Params::for_variant(variant);
             d.frame_wait = if with_frames { Duration::from_millis(50) } else { Duration::ZERO };
             d.spin = Duration::from_micros(spin_us);
+            d.threads = threads;
             d
         })
         .collect();
