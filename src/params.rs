@@ -485,6 +485,16 @@ impl Params {
         Ok(())
     }
 
+    /// The HoG layout these parameters describe.
+    pub fn hog_layout(&self) -> crate::appearance::HogLayout {
+        crate::appearance::HogLayout {
+            cells_x: self.hog_cells.0,
+            cells_y: self.hog_cells.1,
+            bins: self.hog_bins,
+            samples: self.hog_samples,
+        }
+    }
+
     /// (sigma_h, sigma_p, sigma_i) as used by this variant: Strengthen has no social term, so its
     /// history and exploration weights are renormalised to sum to 1.
     pub fn fitness_weights(&self) -> (f64, f64, f64) {

@@ -1,7 +1,7 @@
 //! The GenTrack step (Alg. 2): particle sampling and PSO per target, target-oriented
 //! association, and state updates of strong, weak and new tracks.
 
-use crate::appearance::{hog, HogLayout, ImageView};
+use crate::appearance::{hog, ImageView};
 use crate::association::{assign, motion_cost_with, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{Bbox, State};
@@ -188,8 +188,7 @@ impl Tracker {
     /// [`Tracker::step_with`].
     pub fn prepare<E: Fanout>(&self, frame: u64, image: Option<ImageView<'_>>, fan: &E) -> Prepared {
         let p = &self.params;
-        let layout =
-            HogLayout { cells_x: p.hog_cells.0, cells_y: p.hog_cells.1, bins: p.hog_bins, samples: p.hog_samples };
+        let layout = p.hog_layout();
         let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, p)).collect();
         let neighbours = if p.variant == Variant::Super {
             neighbour_lists(&self.tracks, &predicted, 1.0)
@@ -260,8 +259,7 @@ impl Tracker {
         let p = self.params.clone();
         self.frames_seen += 1;
         let (dets, rejected) = filter_detections(input.detections, p.min_conf);
-        let layout =
-            HogLayout { cells_x: p.hog_cells.0, cells_y: p.hog_cells.1, bins: p.hog_bins, samples: p.hog_samples };
+        let layout = p.hog_layout();
         let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
 
         // 2. Target-oriented cost matrix with a gate, then Hungarian assignment.

@@ -3,21 +3,14 @@
 //! Needs a Python with the `iceoryx2==0.10.0` wheel: `$GENTRACK_PYTHON`, else `python3`
 //! (.ci/run installs one); skipped, with the reason printed, when none is found.
 
+mod common;
+use common::ShmCleanup;
 use gentrackd::{run, DaemonConfig};
 use std::path::PathBuf;
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
-
-/// Removes the prefix's leftover iceoryx2 file from /dev/shm when the test ends.
-struct ShmCleanup(String);
-
-impl Drop for ShmCleanup {
-    fn drop(&mut self) {
-        gentrack_wire::remove_prefix_files(&self.0);
-    }
-}
 
 fn python() -> Option<String> {
     let py = std::env::var("GENTRACK_PYTHON").unwrap_or_else(|_| "python3".into());

@@ -125,6 +125,14 @@ struct Pending {
 
 type FrameSample = iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>;
 
+/// The tracker's view of a received frame (validated on receipt, so only a bad pixel format or
+/// size could still refuse it).
+fn frame_view(f: &FrameSample) -> Option<ImageView<'_>> {
+    let h = f.user_header();
+    let fmt = wire::WirePixelFormat::from_u32(h.pixel_format)?;
+    ImageView::new(f.payload(), h.width as usize, h.height as usize, h.stride as usize, fmt.to_core()).ok()
+}
+
 /// The resolution of the WaitSet's timeout (epoll's, in milliseconds, rounded up).
 const EPOLL_GRAIN: Duration = Duration::from_millis(1);
 
@@ -279,11 +287,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                 tracker.reset();
                 tracing::warn!(camera = %cfg.camera, frame_id = want, "frame id went back: a new stream starts (tracker reset)");
             }
-            let image = frame.and_then(|f| {
-                let h = f.user_header();
-                let fmt = wire::WirePixelFormat::from_u32(h.pixel_format)?;
-                ImageView::new(f.payload(), h.width as usize, h.height as usize, h.stride as usize, fmt.to_core()).ok()
-            });
+            let image = frame.and_then(frame_view);
             if image.is_none() && !cfg.frame_wait.is_zero() {
                 sum.frames_missing += 1;
             }
@@ -341,19 +345,12 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             if ahead_for.is_none_or(|(id, with_image)| id != next || (want_image && !with_image))
                 && (want_image || cfg.frame_wait.is_zero())
             {
-                let image = frame.and_then(|f| {
-                    let h = f.user_header();
-                    let fmt = wire::WirePixelFormat::from_u32(h.pixel_format)?;
-                    ImageView::new(f.payload(), h.width as usize, h.height as usize, h.stride as usize, fmt.to_core())
-                        .ok()
-                });
+                let image = frame.and_then(frame_view);
                 let t0 = Instant::now();
                 ahead = Some(tracker.prepare(next, image, &fan));
                 ahead_ns = (t0.elapsed().as_nanos() as u64).max(1);
                 lat.prepare_all.record(ahead_ns).ok();
                 ahead_for = Some((next, want_image));
-                // A frame may have come meanwhile: look again before sleeping.
-                continue;
             }
         }
         // While lists flow at a steady rate, sleep until shortly before the next one is due and
