@@ -229,6 +229,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     let mut ahead_for: Option<(u64, bool)> = None;
     let mut last_tracked: Option<u64> = None;
     let mut ahead_ns = 0u64;
+    let mut tick_due = false;
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
 
     let publish_stats = |sum: &RunSummary, rej: &validate::Rejections, lat: &mut Latency| {
@@ -334,6 +335,20 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                 Err(e) => tracing::warn!("track list {} not loaned: {e:?}", p.header.frame_id),
             }
         }
+        // Housekeeping once a second, after the lists at hand are out: it must not delay them.
+        if tick_due {
+            tick_due = false;
+            let c = node.try_cleanup_dead_nodes();
+            if c.cleanups > 0 {
+                sum.dead_nodes_cleaned += c.cleanups;
+                tracing::warn!(camera = %cfg.camera, cleaned = c.cleanups, "a peer died: removed its iceoryx2 resources");
+            }
+            if detector_seen && svc.detections.dynamic_config().number_of_publishers() == 0 {
+                detector_seen = false;
+                tracing::warn!(camera = %cfg.camera, "the detector disconnected; waiting for it to come back");
+            }
+            publish_stats(&sum, &rej, &mut lat);
+        }
         if stop {
             break;
         }
@@ -376,7 +391,6 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
             let until = at.saturating_duration_since(now);
             timeout = if until > EPOLL_GRAIN { timeout.min(until - EPOLL_GRAIN) } else { Duration::ZERO };
         }
-        let mut tick = false;
         let r = waitset
             .wait_and_process_once_with_timeout(
                 |id| {
@@ -385,7 +399,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                     } else if id.has_event_from(&frame_guard) {
                         let _ = frame_listener.try_wait(|_| {});
                     } else if id.has_event_from(&tick_guard) {
-                        tick = true;
+                        tick_due = true;
                     }
                     CallbackProgression::Continue
                 },
@@ -500,18 +514,6 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                     }
                 }
             }
-        }
-        if tick {
-            let c = node.try_cleanup_dead_nodes();
-            if c.cleanups > 0 {
-                sum.dead_nodes_cleaned += c.cleanups;
-                tracing::warn!(camera = %cfg.camera, cleaned = c.cleanups, "a peer died: removed its iceoryx2 resources");
-            }
-            if detector_seen && svc.detections.dynamic_config().number_of_publishers() == 0 {
-                detector_seen = false;
-                tracing::warn!(camera = %cfg.camera, "the detector disconnected; waiting for it to come back");
-            }
-            publish_stats(&sum, &rej, &mut lat);
         }
         if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
             tracing::info!("termination requested");
