@@ -33,7 +33,6 @@ fn det(x: f64, y: f64, w: f64, h: f64, score: f64) -> wire::WireDetection {
 #[test]
 fn bad_input_on_the_wire_is_rejected_and_counted() {
     let p = prefix("bad");
-    let _shm = ShmCleanup(p.clone());
     let mut cfg = DaemonConfig::new("bad");
     cfg.iox_prefix = p.clone();
     cfg.max_detections = 5;
@@ -113,7 +112,6 @@ fn bad_input_on_the_wire_is_rejected_and_counted() {
 #[test]
 fn killed_detector_is_noticed_and_a_restarted_one_is_served() {
     let p = prefix("kill");
-    let _shm = ShmCleanup(p.clone());
     let mut cfg = DaemonConfig::new("k");
     cfg.iox_prefix = p.clone();
     cfg.stats_interval = Duration::from_millis(100);
@@ -145,7 +143,6 @@ fn killed_detector_is_noticed_and_a_restarted_one_is_served() {
 #[test]
 fn a_stuck_subscriber_delays_nobody_and_its_losses_are_counted() {
     let p = prefix("slow");
-    let _shm = ShmCleanup(p.clone());
     let mut cfg = DaemonConfig::new("s");
     cfg.iox_prefix = p.clone();
     let (stop, daemon) = start(cfg);
@@ -196,7 +193,6 @@ fn a_stuck_subscriber_delays_nobody_and_its_losses_are_counted() {
 #[test]
 fn a_killed_daemon_restarts_and_peers_reconnect() {
     let p = prefix("dk");
-    let _shm = ShmCleanup(p.clone());
     let d1 = daemon_bin().args(["--camera", "dk", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap();
     let stats_once = || {
         let o = bin().args(["stats", "--camera", "dk", "--iox-prefix", &p, "--count", "1"]).output().unwrap();
@@ -244,7 +240,6 @@ fn a_killed_daemon_restarts_and_peers_reconnect() {
 #[test]
 fn frames_far_ahead_of_their_lists_do_not_stop_the_daemon() {
     let p = prefix("borrow");
-    let _shm = ShmCleanup(p.clone());
     let mut cfg = DaemonConfig::new("b");
     cfg.iox_prefix = p.clone();
     cfg.frame_wait = Duration::from_millis(50);

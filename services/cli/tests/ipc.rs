@@ -54,7 +54,6 @@ fn track_file(det: &Path, frames: Option<&Path>, out: &Path) {
 fn replay_daemon_tap_equals_offline_tracking() {
     let d = tmpdir("eq");
     let p = prefix("eq");
-    let _shm = ShmCleanup(p.clone());
     let n = 150;
     assert!(bin()
         .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", "3", "--out"])
@@ -99,7 +98,6 @@ fn replay_daemon_tap_equals_offline_tracking() {
 #[test]
 fn dashboard_shows_live_stats() {
     let p = prefix("dash");
-    let _shm = ShmCleanup(p.clone());
     let mut cfg = DaemonConfig::new("dcam");
     cfg.iox_prefix = p.clone();
     cfg.stats_interval = Duration::from_millis(100);
@@ -124,7 +122,6 @@ fn dashboard_shows_live_stats() {
 fn frames_over_shared_memory_feed_appearance() {
     let d = tmpdir("frames");
     let p = prefix("fr");
-    let _shm = ShmCleanup(p.clone());
     let n = 25;
     assert!(bin()
         .args(["sim", "--scene", "barn", "--frames", &n.to_string(), "--seed", "5", "--render", "--out"])
@@ -159,7 +156,6 @@ fn frames_over_shared_memory_feed_appearance() {
 #[test]
 fn daemon_binary_exits_cleanly_on_sigterm() {
     let p = prefix("sig");
-    let _shm = ShmCleanup(p.clone());
     let d = tmpdir("sig");
     let log = d.join("e2e.hlog");
     let child = daemon_bin()

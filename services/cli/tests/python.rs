@@ -4,7 +4,6 @@
 //! (.ci/run installs one); skipped, with the reason printed, when none is found.
 
 mod common;
-use common::ShmCleanup;
 use gentrackd::{run, DaemonConfig};
 use std::path::PathBuf;
 use std::process::Command;
@@ -50,8 +49,7 @@ fn python_layouts_match_the_wire_crate() {
 #[test]
 fn a_python_detector_is_tracked_by_the_daemon() {
     let Some(py) = python() else { return };
-    let prefix = format!("gtpy{}_", std::process::id());
-    let _shm = ShmCleanup(prefix.clone());
+    let prefix = common::prefix("py");
     let mut cfg = DaemonConfig::new("pycam");
     cfg.iox_prefix = prefix.clone();
     cfg.frame_wait = Duration::from_millis(500);

@@ -24,15 +24,23 @@ pub fn tmpdir(name: &str) -> PathBuf {
     d
 }
 
-/// An iceoryx2 prefix no other test uses.
-pub fn prefix(name: &str) -> String {
-    format!("gtt{}{name}_", std::process::id())
+/// An iceoryx2 prefix no other test uses. It reads as the prefix string; when the test ends
+/// it removes the one file iceoryx2 leaves under /dev/shm for it.
+pub fn prefix(name: &str) -> Prefix {
+    Prefix(format!("gtt{}{name}_", std::process::id()))
 }
 
-/// Removes the prefix's leftover iceoryx2 file from /dev/shm when the test ends.
-pub struct ShmCleanup(pub String);
+/// See [`prefix`].
+pub struct Prefix(String);
 
-impl Drop for ShmCleanup {
+impl std::ops::Deref for Prefix {
+    type Target = String;
+    fn deref(&self) -> &String {
+        &self.0
+    }
+}
+
+impl Drop for Prefix {
     fn drop(&mut self) {
         gentrack_wire::remove_prefix_files(&self.0);
     }
