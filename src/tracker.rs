@@ -138,13 +138,6 @@ pub struct Prepared {
     plans: Vec<Plan>,
 }
 
-impl Prepared {
-    /// The frame it was prepared for.
-    pub fn frame(&self) -> u64 {
-        self.frame
-    }
-}
-
 impl Tracker {
     /// A tracker with validated parameters and a seed.
     pub fn new(params: Params, seed: u64) -> Result<Self, ParamError> {
@@ -234,6 +227,14 @@ impl Tracker {
         Prepared { frame, generation: self.generation, image: image.map(|i| i.identity()), predicted, plans }
     }
 
+    /// True when `prepared` was made by this tracker in its current state for `input`'s frame
+    /// and image view, so [`Tracker::step_prepared`] will use it.
+    pub fn fits(&self, prepared: &Prepared, input: &FrameInput<'_>) -> bool {
+        prepared.frame == input.frame
+            && prepared.generation == self.generation
+            && prepared.image == input.image.map(|i| i.identity())
+    }
+
     /// One frame, with its first stage from [`Tracker::prepare`] when `prepared` was made by
     /// this tracker in its current state for this frame and the same image view; otherwise
     /// (or with `None`) the stage runs here.
@@ -245,13 +246,7 @@ impl Tracker {
     ) -> StepOutput {
         let image = input.image;
         let prepared = match prepared {
-            Some(pr)
-                if pr.frame == input.frame
-                    && pr.generation == self.generation
-                    && pr.image == image.map(|i| i.identity()) =>
-            {
-                pr
-            }
+            Some(pr) if self.fits(&pr, input) => pr,
             _ => self.prepare(input.frame, image, fan),
         };
         self.generation += 1;

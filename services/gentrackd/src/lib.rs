@@ -296,7 +296,7 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
                 .then_some((p.header.image_width as f64, p.header.image_height as f64));
             let t0 = Instant::now();
             let input = FrameInput { frame: p.header.frame_id, detections: &p.detections, image, image_size: size };
-            let used = ahead.as_ref().is_some_and(|a| a.frame() == want);
+            let used = ahead.as_ref().is_some_and(|a| tracker.fits(a, &input));
             let out = tracker.step_prepared(&input, ahead.take(), &fan);
             ahead_for = None;
             last_tracked = Some(want);
