@@ -80,7 +80,8 @@ impl Fanout for Sequential {
     }
 }
 
-/// Runs jobs on `n` scoped threads in contiguous chunks.
+/// Runs jobs in `n` contiguous chunks: the first on the calling thread, the others on scoped
+/// threads, so the caller works instead of waiting.
 #[derive(Debug, Clone, Copy)]
 pub struct Threads(pub usize);
 
@@ -93,10 +94,14 @@ impl Fanout for Threads {
         let chunk = n.div_ceil(t);
         let f = &f;
         crossbeam::thread::scope(|s| {
-            let handles: Vec<_> = (0..t)
+            let handles: Vec<_> = (1..t)
                 .map(|k| s.spawn(move |_| (k * chunk..((k + 1) * chunk).min(n)).map(f).collect::<Vec<R>>()))
                 .collect();
-            handles.into_iter().flat_map(|h| h.join().expect("tracker worker panicked")).collect()
+            let mut out: Vec<R> = (0..chunk.min(n)).map(f).collect();
+            for h in handles {
+                out.extend(h.join().expect("tracker worker panicked"));
+            }
+            out
         })
         .expect("tracker scope")
     }
@@ -490,6 +495,16 @@ mod tests {
 
     fn det(x: f64, y: f64) -> Detection {
         Detection { bbox: Bbox::from_tlwh(x, y, 20.0, 40.0), score: 0.9, class_id: 1 }
+    }
+
+    #[test]
+    fn threads_return_every_result_in_order() {
+        for t in [1, 2, 3, 8] {
+            for n in [0, 1, 7, 8, 9, 22, 100] {
+                let want: Vec<usize> = (0..n).map(|i| i * i).collect();
+                assert_eq!(Threads(t).map(n, |i| i * i), want, "{t} threads, {n} jobs");
+            }
+        }
     }
 
     #[test]

@@ -12,7 +12,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gentrack::mot::parse_detections;
 use gentrack::sim::{generate, render, Scene};
-use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
+use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -66,24 +66,24 @@ fn frames_1080p(c: &mut Criterion) {
             b
         })
         .collect();
-    let run = || {
+    let run = |threads: usize| {
         let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
         let mut n = 0;
         for (k, f) in seq.frames.iter().enumerate() {
             let image =
                 Some(ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap());
-            n += t
-                .step(&FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None })
-                .tracks
-                .len();
+            let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
+            n += t.step_with(&input, &Threads(threads)).tracks.len();
         }
         n
     };
-    assert!(run() > 300);
+    assert!(run(1) > 300);
     let mut g = c.benchmark_group("frames_1080p");
     g.throughput(Throughput::Elements(seq.frames.len() as u64));
     g.sample_size(20);
-    g.bench_function("super", |b| b.iter(|| black_box(run())));
+    g.bench_function("super", |b| b.iter(|| black_box(run(1))));
+    // Two workers for the per-target sampling and PSO (the daemon's `threads = 2`).
+    g.bench_function("super_threads2", |b| b.iter(|| black_box(run(2))));
     g.finish();
 }
 
