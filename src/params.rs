@@ -166,7 +166,8 @@ pub struct Params {
     /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
     /// similarity of non-negative HoG vectors is high even between unrelated textures, so 0.8
     /// kept weak tracks alive on background (hundreds of false positives on the sim scenes);
-    /// 0.9 asks for f_s of about 0.8.
+    /// 0.9 asks for f_s of about 0.8. A weak track's state follows the swarm's best only above
+    /// it (see `Track::weak_swarm`).
     pub rho_re: f64,
     /// Maximum age (partial_max): a weak track expires when its age reaches this (eq. 26).
     /// 60 frames (2 s at 30 fps) carries pedestrians through MOT17 occlusions; 30 lost ids

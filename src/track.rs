@@ -146,13 +146,17 @@ impl Track {
     /// Strengthen's and Super's weak update (eqs. 24, 25): the state follows the swarm's global
     /// best, trusted by its history fitness: X^w = X_pred + f_g^h (X_g - X_pred), where X_pred is
     /// the motion model's mean. Penalty and age move by sign(rho_re - f_g^h), with
-    /// Delta_pen = rho_max (2 - f_g^h) / partial_max. Without appearance evidence (no frame or no
-    /// template) the fitness says nothing about whether the target is still there: the state
-    /// stays on the motion model's mean (a best particle then is only noise, and following it
-    /// makes the track random-walk away) and the track ages as if unrecovered.
+    /// Delta_pen = rho_max (2 - f_g^h) / partial_max. The state follows the best only when the
+    /// best passes rho_re, that is when appearance vouches for the target; otherwise it stays
+    /// on the motion model's mean. The best is the maximum of a few dozen noisy evaluations,
+    /// and f_g^h, whose motion term is near 1 for any particle, trusted it at 0.5 or more even
+    /// where the target was hidden: on the rendered sims that random walk cost 0.8-0.9 HOTA
+    /// (bench/README.md). Without appearance evidence (no frame or no template) the fitness
+    /// says nothing about the target at all, and the track ages as if unrecovered.
     pub fn weak_swarm(&mut self, gbest: &State, fh: f64, evidence: bool, p: &Params) {
         let pred = predict(&self.x, &self.v, p);
-        let trust = if evidence { fh.clamp(0.0, 1.0) } else { 0.0 };
+        let vouched = evidence && fh > p.rho_re;
+        let trust = if vouched { fh.clamp(0.0, 1.0) } else { 0.0 };
         self.x = pred + (gbest - pred) * trust;
         self.x[2] = self.x[2].max(1.0);
         self.x[3] = self.x[3].max(1.0);
@@ -210,6 +214,22 @@ mod tests {
         }
         t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
         assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
+    }
+
+    #[test]
+    fn the_state_follows_the_swarm_only_when_appearance_vouches() {
+        let p = Params::default();
+        let start = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        let g = start.x + State::new(3.0, 0.0, 0.0, 0.0);
+        let mut doubtful = start.clone();
+        doubtful.weak_swarm(&g, p.rho_re - 0.05, true, &p);
+        assert_eq!(doubtful.x, start.x, "below rho_re the state stays on the prediction");
+        let mut vouched = start.clone();
+        vouched.weak_swarm(&g, 0.95, true, &p);
+        assert!((vouched.x[0] - (start.x[0] + 3.0 * 0.95)).abs() < 1e-12, "{:?}", vouched.x);
+        let mut blind = start.clone();
+        blind.weak_swarm(&g, 0.95, false, &p);
+        assert_eq!(blind.x, start.x, "without evidence the best is noise");
     }
 
     #[test]
