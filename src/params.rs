@@ -196,6 +196,13 @@ pub struct Params {
     /// 0.01 helped TUD but cost 0.3 combined MOT17 HOTA; 0.005 keeps most of the TUD gain and
     /// MOT17 level with Strengthen.
     pub sigma_s: f64,
+    /// Share of the old HoG template kept when a match brings a new one (a running mean; 0
+    /// replaces the template at every match, as the paper does), so one detection box that
+    /// catches an occluder or jitters off its target does not replace what the target looks
+    /// like. With the rendered sims' frames 0.7 raised HOTA by 1.7-1.8 on the four scenes it
+    /// was chosen on and by 0.0-0.2 on eight others (bench/README.md); 0.5 and 0.8 scored
+    /// about the same. No effect without frames.
+    pub template_keep: f64,
     /// HoG grid: cells across and down a box, and orientation bins.
     pub hog_cells: (usize, usize),
     /// HoG orientation bins (unsigned gradients over 180 degrees).
@@ -258,6 +265,7 @@ impl Params {
             report_weak_frames: 5,
             nei_expand: 2.0,
             sigma_s: 0.005,
+            template_keep: 0.7,
             hog_cells: (4, 8),
             hog_bins: 9,
             hog_samples: 2,
@@ -301,6 +309,9 @@ impl Params {
             if !(0.0..=1.0).contains(&v) {
                 return err(f, format!("{v} is not in [0, 1]"));
             }
+        }
+        if !(0.0..1.0).contains(&self.template_keep) {
+            return err("template_keep", format!("{} is not in [0, 1)", self.template_keep));
         }
         let nonneg = [
             ("pso_step_max", self.pso_step_max),
@@ -407,6 +418,7 @@ impl Params {
         "report_weak_frames",
         "nei_expand",
         "sigma_s",
+        "template_keep",
         "hog_samples",
         "hog_bins",
         "resample",
@@ -465,6 +477,7 @@ impl Params {
             "report_weak_frames" => self.report_weak_frames = whole()?,
             "nei_expand" => self.nei_expand = num()?,
             "sigma_s" => self.sigma_s = num()?,
+            "template_keep" => self.template_keep = num()?,
             "hog_samples" => self.hog_samples = whole()? as usize,
             "hog_bins" => self.hog_bins = whole()? as usize,
             "resample" => {

@@ -175,6 +175,26 @@ impl Track {
         self.recovered = s < 0;
     }
 
+    /// Folds the HoG vector of a matched detection into the template: a running mean that
+    /// keeps `keep` of the old template, renormalised. A box that catches an occluder or
+    /// jitters off the target then shifts the template only part of the way (see
+    /// `Params::template_keep`).
+    pub fn learn_template(&mut self, feat: &[f32], keep: f64) {
+        match self.template.as_mut() {
+            Some(t) if keep > 0.0 && t.len() == feat.len() => {
+                let keep = keep as f32;
+                for (x, &y) in t.iter_mut().zip(feat) {
+                    *x = keep * *x + (1.0 - keep) * y;
+                }
+                let norm = t.iter().map(|v| v * v).sum::<f32>().sqrt();
+                if norm > 0.0 {
+                    t.iter_mut().for_each(|v| *v /= norm);
+                }
+            }
+            _ => self.template = Some(feat.to_vec()),
+        }
+    }
+
     /// Super's neighbour adjustment (eq. 31): the centre moves by sigma_s times the projection
     /// of the offset to the neighbours' mean onto the direction of motion, and the size moves
     /// by sigma_s towards the neighbours' mean size.
@@ -230,6 +250,19 @@ mod tests {
         let mut blind = start.clone();
         blind.weak_swarm(&g, 0.95, false, &p);
         assert_eq!(blind.x, start.x, "without evidence the best is noise");
+    }
+
+    #[test]
+    fn the_template_is_a_running_mean_of_matches() {
+        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        t.learn_template(&[1.0, 0.0], 0.7);
+        assert_eq!(t.template.as_deref(), Some(&[1.0f32, 0.0][..]), "the first match sets it");
+        t.learn_template(&[0.0, 1.0], 0.7);
+        let m = t.template.clone().unwrap();
+        let n = (0.7f32 * 0.7 + 0.3 * 0.3).sqrt();
+        assert!((m[0] - 0.7 / n).abs() < 1e-6 && (m[1] - 0.3 / n).abs() < 1e-6, "{m:?}");
+        t.learn_template(&[0.0, 1.0], 0.0);
+        assert_eq!(t.template.as_deref(), Some(&[0.0f32, 1.0][..]), "keep 0 replaces");
     }
 
     #[test]

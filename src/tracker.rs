@@ -289,7 +289,7 @@ impl Tracker {
                     t.strong(&d.bbox, d.score, d.class_id, &p);
                     if let Some(img) = image.as_ref() {
                         hog(img, &d.bbox, &layout, &mut feat);
-                        t.template = Some(feat.clone());
+                        t.learn_template(&feat, p.template_keep);
                     }
                 }
                 None => match p.variant {
