@@ -306,6 +306,17 @@ fn hash2(seed: u64, x: u64, y: u64) -> u64 {
     s.next_u64()
 }
 
+/// Renders the first `n` frames (at most all of them), one buffer each as [`render`] fills it.
+pub fn render_frames(seq: &Sequence, n: usize) -> Vec<Vec<u8>> {
+    (0..n.min(seq.frames.len()))
+        .map(|k| {
+            let mut b = Vec::new();
+            render(seq, k, &mut b);
+            b
+        })
+        .collect()
+}
+
 /// Renders frame `index` (0-based) as 8-bit RGB into `buf` (`width * height * 3` bytes, rows
 /// tightly packed). Nearer targets are drawn over farther ones.
 pub fn render(seq: &Sequence, index: usize, buf: &mut Vec<u8>) {

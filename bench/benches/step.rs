@@ -11,7 +11,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gentrack::mot::parse_detections;
-use gentrack::sim::{generate, render, Scene};
+use gentrack::sim::{generate, render_frames, Scene};
 use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
 use std::hint::black_box;
 use std::time::Duration;
@@ -59,13 +59,7 @@ fn sim(c: &mut Criterion) {
 
 fn frames_1080p(c: &mut Criterion) {
     let seq = generate(Scene::Crowd, 30, 2);
-    let imgs: Vec<Vec<u8>> = (0..seq.frames.len())
-        .map(|k| {
-            let mut b = Vec::new();
-            render(&seq, k, &mut b);
-            b
-        })
-        .collect();
+    let imgs = render_frames(&seq, seq.frames.len());
     let run = |threads: usize| {
         let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
         let mut n = 0;

@@ -18,7 +18,7 @@
 //! into shared memory would. The e2e figure is capture stamp -> receipt by the subscriber; the
 //! step figure is the same tracker run offline on one thread on the same input.
 
-use gentrack::sim::{generate, render, Scene};
+use gentrack::sim::{generate, render_frames, Scene};
 use gentrack::{FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
 use gentrack_wire as wire;
 use gentrackd::{run_all, DaemonConfig};
@@ -54,23 +54,14 @@ fn main() {
     let prefix = format!("gte2e{}_", std::process::id());
 
     let seq = Arc::new(generate(Scene::Crowd, lists, 1));
-    let frames: Arc<Vec<Vec<u8>>> = Arc::new(if with_frames {
-        (0..30)
-            .map(|k| {
-                let mut b = Vec::new();
-                render(&seq, k, &mut b);
-                b
-            })
-            .collect()
-    } else {
-        Vec::new()
-    });
+    let frames: Arc<Vec<Vec<u8>>> = Arc::new(if with_frames { render_frames(&seq, 30) } else { Vec::new() });
 
     // The tracker's own step time on the same input, one thread.
     let mut step = hist();
     let mut t = Tracker::new(Params::for_variant(variant), 0).unwrap();
     for (k, f) in seq.frames.iter().enumerate() {
-        let image = with_frames.then(|| ImageView::new(&frames[k % 30], W, H, W * 3, PixelFormat::Rgb8).unwrap());
+        let image =
+            with_frames.then(|| ImageView::new(&frames[k % frames.len()], W, H, W * 3, PixelFormat::Rgb8).unwrap());
         let t0 = Instant::now();
         t.step(&FrameInput {
             frame: k as u64 + 1,

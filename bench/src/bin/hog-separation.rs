@@ -6,7 +6,7 @@
 //! usage: hog-separation [FRAMES]   (default 120 frames a scene)
 
 use gentrack::appearance::{cosine, hog};
-use gentrack::sim::{generate, render, GtObject, Scene};
+use gentrack::sim::{generate, render_frames, GtObject, Scene};
 use gentrack::{Bbox, ImageView, Params, PixelFormat};
 
 fn main() {
@@ -16,13 +16,7 @@ fn main() {
     println!("|---|---|---|---|---|---|---|");
     for (scene, seed) in [(Scene::Barn, 3u64), (Scene::Crowd, 3), (Scene::Barn, 11), (Scene::Crowd, 11)] {
         let seq = generate(scene, frames, seed);
-        let imgs: Vec<Vec<u8>> = (0..seq.frames.len())
-            .map(|k| {
-                let mut b = Vec::new();
-                render(&seq, k, &mut b);
-                b
-            })
-            .collect();
+        let imgs = render_frames(&seq, seq.frames.len());
         let view = |k: usize| {
             ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).expect("rendered frame")
         };
