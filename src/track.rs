@@ -154,12 +154,6 @@ impl Track {
     /// (bench/README.md). Without appearance evidence (no frame or no template) the fitness
     /// says nothing about the target at all, and the track ages as if unrecovered.
     pub fn weak_swarm(&mut self, gbest: &State, fh: f64, evidence: bool, p: &Params) {
-        let pred = predict(&self.x, &self.v, p);
-        let vouched = evidence && fh > p.rho_re;
-        let trust = if vouched { fh.clamp(0.0, 1.0) } else { 0.0 };
-        self.x = pred + (gbest - pred) * trust;
-        self.x[2] = self.x[2].max(1.0);
-        self.x[3] = self.x[3].max(1.0);
         let s: i32 = if !evidence || fh < p.rho_re {
             1
         } else if fh > p.rho_re {
@@ -167,6 +161,12 @@ impl Track {
         } else {
             0
         };
+        // Follow the best only when it vouches for the target (s < 0, recovered).
+        let pred = predict(&self.x, &self.v, p);
+        let trust = if s < 0 { fh.clamp(0.0, 1.0) } else { 0.0 };
+        self.x = pred + (gbest - pred) * trust;
+        self.x[2] = self.x[2].max(1.0);
+        self.x[3] = self.x[3].max(1.0);
         let delta = (2.0 - fh) / p.max_age as f64;
         self.pen = (self.pen + s as f64 * delta).clamp(0.0, 1.0);
         self.age = (self.age as i64 + s as i64).max(0) as u32;
