@@ -340,7 +340,7 @@ impl Tracker {
             self.next_uid += 1;
             if let Some(img) = image.as_ref() {
                 hog(img, &d.bbox, &layout, &mut feat);
-                t.template = Some(feat.clone());
+                t.learn_template(&feat, p.template_keep);
             }
             self.tracks.push(t);
         }
