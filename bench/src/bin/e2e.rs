@@ -3,7 +3,7 @@
 //! peer on its own thread with its own node.
 //!
 //! usage: e2e [--cameras N] [--frames] [--inference-us US] [--fps F] [--lists K] [--variant V] [--spin-us US]
-//!            [--threads N]
+//!            [--threads N] [--pipeline]
 //!            [--soak-every SECS]
 //!
 //! With --inference-us each detection list follows its frame after that long, as a detector's
@@ -11,6 +11,8 @@
 //!
 //! With --soak-every, a line with the process's resident memory and the number of iceoryx2
 //! files under /dev/shm is printed every SECS seconds while the run lasts (the soak test).
+//!
+//! With --pipeline each camera's stages run on their own threads (`DaemonConfig::pipeline`).
 //!
 //! The detections are the synthetic crowd scene (22 walking people). With --frames every list
 //! is preceded by a 1920x1080 RGB frame: 30 rendered frames are reused in turn, written into
@@ -48,6 +50,7 @@ fn main() {
     let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
     let spin_us: u64 =
         get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(gentrackd::DEFAULT_SPIN.as_micros() as u64);
+    let pipeline = args.iter().any(|a| a == "--pipeline");
     let threads: usize = get("--threads").map(|v| v.parse().unwrap()).unwrap_or(1);
     let inference = Duration::from_micros(get("--inference-us").map(|v| v.parse().unwrap()).unwrap_or(0));
     let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
@@ -81,6 +84,7 @@ fn main() {
             d.frame_wait = if with_frames { Duration::from_millis(50) } else { Duration::ZERO };
             d.spin = Duration::from_micros(spin_us);
             d.threads = threads;
+            d.pipeline = pipeline;
             d
         })
         .collect();
@@ -151,9 +155,12 @@ fn main() {
     let (s50, s99) = (worst(&|s| s.step.p50_us), worst(&|s| s.step.p99_us));
     let p50 = worst(&|s| s.prepare.p50_us);
     let (f50, f99) = (worst(&|s| s.full_step.p50_us), worst(&|s| s.full_step.p99_us));
-    println!("| cameras | frames | fps | sent | received | tracked | gaps | no-frame | daemon e2e p50 | p99 | ingest p50 | p99 | daemon step p50 | p99 | ahead p50 | whole step at fps p50 | p99 | subscriber p50 | p99 | p99.9 | max | offline step p50 | p99 |");
+    let (q50, q99) = (worst(&|s| s.queue.p50_us), worst(&|s| s.queue.p99_us));
+    let (u50, u99) = (worst(&|s| s.publish.p50_us), worst(&|s| s.publish.p99_us));
+    println!("| stages | cameras | frames | fps | sent | received | tracked | gaps | no-frame | daemon e2e p50 | p99 | ingest p50 | p99 | daemon step p50 | p99 | ahead p50 | whole step at fps p50 | p99 | subscriber p50 | p99 | p99.9 | max | offline step p50 | p99 | queue p50 | p99 | publish p50 | p99 |");
     println!(
-        "| {cameras} | {} | {fps} | {} | {received} | {tracked} | {gaps} | {missing} | {d50:.0} | {d99:.0} | {i50:.0} | {i99:.0} | {s50:.0} | {s99:.0} | {p50:.0} | {f50:.0} | {f99:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} |",
+        "| {} | {cameras} | {} | {fps} | {} | {received} | {tracked} | {gaps} | {missing} | {d50:.0} | {d99:.0} | {i50:.0} | {i99:.0} | {s50:.0} | {s99:.0} | {p50:.0} | {f50:.0} | {f99:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {q50:.0} | {q99:.0} | {u50:.0} | {u99:.0} |",
+        if pipeline { "pipelined" } else { "inline" },
         if with_frames { "1920x1080 RGB" } else { "none" },
         lists * cameras,
         us(&e2e, 0.5),

@@ -32,9 +32,19 @@ fn det(x: f64, y: f64, w: f64, h: f64, score: f64) -> wire::WireDetection {
 
 #[test]
 fn bad_input_on_the_wire_is_rejected_and_counted() {
-    let p = prefix("bad");
+    bad_input_is_rejected_and_counted(false);
+}
+
+#[test]
+fn bad_input_is_rejected_and_counted_by_pipelined_stages() {
+    bad_input_is_rejected_and_counted(true);
+}
+
+fn bad_input_is_rejected_and_counted(pipeline: bool) {
+    let p = prefix(if pipeline { "badp" } else { "bad" });
     let mut cfg = DaemonConfig::new("bad");
     cfg.iox_prefix = p.clone();
+    cfg.pipeline = pipeline;
     cfg.max_detections = 5;
     cfg.frame_wait = Duration::from_millis(20);
     let (stop, daemon) = start(cfg);
@@ -239,9 +249,21 @@ fn a_killed_daemon_restarts_and_peers_reconnect() {
 /// used to exhaust the subscriber's borrowed samples, and the receive error stopped the daemon.
 #[test]
 fn frames_far_ahead_of_their_lists_do_not_stop_the_daemon() {
-    let p = prefix("borrow");
+    frames_far_ahead_do_not_stop_the_daemon(false);
+}
+
+/// The same with the stages on their own threads, where frames wait in a channel besides the
+/// tracking stage and the ingest thread must still stay within the borrow limit.
+#[test]
+fn frames_far_ahead_do_not_stop_pipelined_stages() {
+    frames_far_ahead_do_not_stop_the_daemon(true);
+}
+
+fn frames_far_ahead_do_not_stop_the_daemon(pipeline: bool) {
+    let p = prefix(if pipeline { "borrowp" } else { "borrow" });
     let mut cfg = DaemonConfig::new("b");
     cfg.iox_prefix = p.clone();
+    cfg.pipeline = pipeline;
     cfg.frame_wait = Duration::from_millis(50);
     let (stop, daemon) = start(cfg);
     let node = NodeBuilder::new().config(&wire::config(&p).unwrap()).create::<ipc::Service>().unwrap();

@@ -52,8 +52,19 @@ fn track_file(det: &Path, frames: Option<&Path>, out: &Path) {
 
 #[test]
 fn replay_daemon_tap_equals_offline_tracking() {
-    let d = tmpdir("eq");
-    let p = prefix("eq");
+    equals_offline_tracking(false);
+}
+
+#[test]
+fn pipelined_stages_equal_offline_tracking() {
+    equals_offline_tracking(true);
+}
+
+/// replay -> daemon (stages inline or each on its own thread) -> tap equals `gentrack track`.
+fn equals_offline_tracking(pipeline: bool) {
+    let tag = if pipeline { "eqp" } else { "eq" };
+    let d = tmpdir(tag);
+    let p = prefix(tag);
     let n = 150;
     assert!(bin()
         .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", "3", "--out"])
@@ -64,6 +75,7 @@ fn replay_daemon_tap_equals_offline_tracking() {
     let mut cfg = DaemonConfig::new("cam0");
     cfg.iox_prefix = p.clone();
     cfg.histogram_log = Some(d.join("e2e.hlog"));
+    cfg.pipeline = pipeline;
     let daemon = Daemon::start(cfg);
     let tap = spawn_tap(&p, "cam0", &d.join("tap.txt"), n, Some(&d.join("lat.json")));
     let replay = bin()
@@ -120,8 +132,19 @@ fn dashboard_shows_live_stats() {
 
 #[test]
 fn frames_over_shared_memory_feed_appearance() {
-    let d = tmpdir("frames");
-    let p = prefix("fr");
+    frames_feed_appearance(false);
+}
+
+#[test]
+fn frames_reach_pipelined_stages() {
+    frames_feed_appearance(true);
+}
+
+/// Frames and lists over shared memory, every list with its frame, tracks equal to `gentrack
+/// track --frames`.
+fn frames_feed_appearance(pipeline: bool) {
+    let d = tmpdir(if pipeline { "framesp" } else { "frames" });
+    let p = prefix(if pipeline { "frp" } else { "fr" });
     let n = 25;
     assert!(bin()
         .args(["sim", "--scene", "barn", "--frames", &n.to_string(), "--seed", "5", "--render", "--out"])
@@ -132,6 +155,7 @@ fn frames_over_shared_memory_feed_appearance() {
     let mut cfg = DaemonConfig::new("barn");
     cfg.iox_prefix = p.clone();
     cfg.frame_wait = Duration::from_secs(2);
+    cfg.pipeline = pipeline;
     let daemon = Daemon::start(cfg);
     let tap = spawn_tap(&p, "barn", &d.join("tap.txt"), n, None);
     let replay = bin()

@@ -30,6 +30,7 @@ struct RawCamera {
     frame_wait_ms: Option<u64>,
     max_detections: Option<usize>,
     spin_us: Option<u64>,
+    pipeline: Option<bool>,
     #[serde(default)]
     params: BTreeMap<String, toml::Value>,
 }
@@ -87,6 +88,10 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
             }
             d.spin = Duration::from_micros(us);
         }
+        d.pipeline = c.pipeline.unwrap_or(false);
+        if d.pipeline && !d.spin.is_zero() {
+            return Err(at("spin_us polls on the camera's one thread: it cannot be set with pipeline = true".into()));
+        }
         d.max_detections = c.max_detections.unwrap_or(gentrack_wire::MAX_DETECTIONS);
         if d.max_detections == 0 || d.max_detections > gentrack_wire::MAX_DETECTIONS {
             return Err(at(format!(
@@ -132,6 +137,7 @@ mod tests {
             params = { max_age = 45, eta = 0.6, resample = "discard" }
             [[camera]]
             name = "barn-1"
+            pipeline = true
             "#,
             None,
         )
@@ -144,6 +150,7 @@ mod tests {
         assert_eq!(c[0].params.max_age, 45);
         assert_eq!(c[1].variant, gentrack::Variant::Super);
         assert_eq!(c[1].iox_prefix, "t_");
+        assert!(!c[0].pipeline && c[1].pipeline);
     }
 
     #[test]
@@ -158,6 +165,7 @@ mod tests {
             ("[[camera]]\nname = \"a\"\nframe_wait_ms = 5\n", "frames = false"),
             ("stats_interval_ms = 1\n[[camera]]\nname = \"a\"\n", "stats_interval_ms"),
             ("iox_prefix = \"x\"\n", "no [[camera]]"),
+            ("[[camera]]\nname = \"a\"\npipeline = true\nspin_us = 500\n", "pipeline = true"),
             ("[[camera]\n", "expected"),
         ];
         for (text, want) in cases {

@@ -4,17 +4,25 @@
 //! [`run`] is the whole daemon; `main` only parses flags and installs logging, so tests boot the
 //! same `run` in-process beside real peer processes.
 
+mod books;
 pub mod config;
+mod ingest;
+mod publish;
+mod stage;
 pub mod validate;
 
 use anyhow::{anyhow, Context, Result};
-use gentrack::{Detection, FrameInput, ImageView, Params, Threads, Tracker, Variant};
+use books::Books;
+use gentrack::{ImageView, Params, Variant};
 use gentrack_wire as wire;
 use hdrhistogram::Histogram;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
-use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
+use iceoryx2::waitset::{WaitSetGuard, WaitSetRunResult};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// The default of [`DaemonConfig::spin`]: off. On this project's 2-core VM polling lowered the
@@ -53,6 +61,11 @@ pub struct DaemonConfig {
     pub spin: Duration,
     /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
     pub histogram_log: Option<std::path::PathBuf>,
+    /// Run the camera's stages on their own threads joined by crossbeam channels (ingest ->
+    /// tracking -> publish) instead of one after the other on the camera's thread. Off by
+    /// default: on this project's 2-core VM each hand-over adds a thread wake-up to the
+    /// latency path and nothing overlaps that was not already overlapped (bench/README.md).
+    pub pipeline: bool,
 }
 
 impl DaemonConfig {
@@ -70,6 +83,7 @@ impl DaemonConfig {
             histogram_log: None,
             max_detections: wire::MAX_DETECTIONS,
             spin: DEFAULT_SPIN,
+            pipeline: false,
         }
     }
 }
@@ -95,6 +109,9 @@ pub struct RunSummary {
     pub end_to_end: LatencyTotals,
     /// Capture to the daemon holding the list (the ingest stage) over the whole run.
     pub ingest: LatencyTotals,
+    /// The daemon holding the list to its step starting: the wait for its frame, and with
+    /// [`DaemonConfig::pipeline`] the hand-over to the tracking thread.
+    pub queue: LatencyTotals,
     /// The tracker's step inside the daemon over the whole run, from the detections to the
     /// tracks (the stage prepared ahead excluded): at the camera's frame rate rather than back
     /// to back, so with the caches as a real stream leaves them.
@@ -104,6 +121,9 @@ pub struct RunSummary {
     pub prepare: LatencyTotals,
     /// The whole tracker step per list inside the daemon: the stage run ahead plus the rest.
     pub full_step: LatencyTotals,
+    /// The step's end to the track list sent (with [`DaemonConfig::pipeline`], the hand-over
+    /// to the publish thread included).
+    pub publish: LatencyTotals,
 }
 
 /// Whole-run latency percentiles in microseconds.
@@ -115,15 +135,12 @@ pub struct LatencyTotals {
     pub max_us: f64,
 }
 
-struct Pending {
-    header: wire::DetectionListHeader,
-    detections: Vec<Detection>,
-    received: Instant,
-    /// The frame id went back: reset the tracker before this list.
-    restart: bool,
-}
+/// The daemon's iceoryx2 service kind: ports and samples that may be handed between the stage
+/// threads of [`DaemonConfig::pipeline`]. Peers use plain `ipc::Service`; both share the same
+/// shared memory.
+pub(crate) type Svc = ipc_threadsafe::Service;
 
-type FrameSample = iceoryx2::sample::Sample<ipc::Service, [u8], wire::FrameHeader>;
+type FrameSample = iceoryx2::sample::Sample<Svc, [u8], wire::FrameHeader>;
 
 /// The tracker's view of a received frame (validated on receipt, so only a bad pixel format or
 /// size could still refuse it).
@@ -136,50 +153,115 @@ fn frame_view(f: &FrameSample) -> Option<ImageView<'_>> {
 /// The resolution of the WaitSet's timeout (epoll's, in milliseconds, rounded up).
 const EPOLL_GRAIN: Duration = Duration::from_millis(1);
 
-fn totals(h: &Histogram<u64>) -> LatencyTotals {
-    let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
-    LatencyTotals { p50_us: q(0.5), p99_us: q(0.99), p999_us: q(0.999), max_us: h.max() as f64 / 1000.0 }
+/// What woke a wait on the camera's WaitSet.
+#[derive(Default)]
+struct Woke {
+    tick: bool,
+    terminate: bool,
 }
 
-fn hist() -> Histogram<u64> {
-    Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds")
+/// The camera's WaitSet and what is attached to it: the two input listeners and the stats tick.
+struct Wake<'w, 'a> {
+    waitset: &'w WaitSet<Svc>,
+    det: (&'a Listener<Svc>, WaitSetGuard<'w, 'a, Svc>),
+    frame: (&'a Listener<Svc>, WaitSetGuard<'w, 'a, Svc>),
+    tick: WaitSetGuard<'w, 'static, Svc>,
 }
 
-fn summary(h: &Histogram<u64>) -> wire::LatencySummary {
-    let us = |v: u64| v as f32 / 1000.0;
-    wire::LatencySummary {
-        p50_us: us(h.value_at_quantile(0.5)),
-        p99_us: us(h.value_at_quantile(0.99)),
-        p999_us: us(h.value_at_quantile(0.999)),
-        max_us: us(h.max()),
+impl Wake<'_, '_> {
+    /// Sleeps until an input or the tick arrives, or `timeout`; drains the input events.
+    fn wait(&self, timeout: Duration) -> Result<Woke> {
+        let mut woke = Woke::default();
+        let r = self
+            .waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&self.det.1) {
+                        let _ = self.det.0.try_wait(|_| {});
+                    } else if id.has_event_from(&self.frame.1) {
+                        let _ = self.frame.0.try_wait(|_| {});
+                    } else if id.has_event_from(&self.tick) {
+                        woke.tick = true;
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .context("waitset")?;
+        woke.terminate = matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt);
+        Ok(woke)
+    }
+
+    /// Drains input events that came while polling instead of sleeping.
+    fn drain(&self) {
+        let _ = self.det.0.try_wait(|_| {});
+        let _ = self.frame.0.try_wait(|_| {});
     }
 }
 
-/// Per-interval stage histograms, the whole-run end-to-end histogram, and the interval clock.
-struct Latency {
-    ingest: Histogram<u64>,
-    step: Histogram<u64>,
-    e2e: Histogram<u64>,
-    e2e_all: Histogram<u64>,
-    ingest_all: Histogram<u64>,
-    step_all: Histogram<u64>,
-    prepare_all: Histogram<u64>,
-    full_all: Histogram<u64>,
-    since: Instant,
-    frames_at: u64,
+/// What runs once a second on the ingest thread: dead-peer cleanup, detector presence, and the
+/// stats snapshot (published and logged).
+struct Housekeeping<'a> {
+    cfg: &'a DaemonConfig,
+    node: &'a Node<Svc>,
+    detections: &'a iceoryx2::service::port_factory::publish_subscribe::PortFactory<
+        Svc,
+        [wire::WireDetection],
+        wire::DetectionListHeader,
+    >,
+    stats_pub: Publisher<Svc, wire::StatsSnapshot, ()>,
+    stats_notifier: Notifier<Svc>,
 }
 
-/// Runs the daemon until `shutdown` is set or SIGINT / SIGTERM arrives; finishes the list in
+impl Housekeeping<'_> {
+    fn run(&self, ingest: &mut ingest::Ingest<'_>, books: &Mutex<Books>) {
+        let c = self.node.try_cleanup_dead_nodes();
+        if c.cleanups > 0 {
+            books.lock().expect("books").sum.dead_nodes_cleaned += c.cleanups;
+            tracing::warn!(camera = %self.cfg.camera, cleaned = c.cleanups, "a peer died: removed its iceoryx2 resources");
+        }
+        if ingest.detector_seen && self.detections.dynamic_config().number_of_publishers() == 0 {
+            ingest.detector_seen = false;
+            tracing::warn!(camera = %self.cfg.camera, "the detector disconnected; waiting for it to come back");
+        }
+        self.publish_stats(books);
+    }
+
+    fn publish_stats(&self, books: &Mutex<Books>) {
+        let snap = books.lock().expect("books").snapshot();
+        if let Err(e) = self.stats_pub.send_copy(snap) {
+            tracing::warn!("stats publish failed: {e:?}");
+        } else {
+            let _ = self.stats_notifier.notify();
+        }
+        tracing::info!(
+            camera = %self.cfg.camera,
+            fps = format!("{:.1}", snap.fps),
+            e2e_p50_us = snap.end_to_end.p50_us,
+            e2e_p99_us = snap.end_to_end.p99_us,
+            e2e_p999_us = snap.end_to_end.p999_us,
+            e2e_max_us = snap.end_to_end.max_us,
+            ingest_p50_us = snap.ingest.p50_us,
+            ingest_p99_us = snap.ingest.p99_us,
+            step_p50_us = snap.step.p50_us,
+            step_p99_us = snap.step.p99_us,
+            rejected = snap.rejected_detections,
+            "stats"
+        );
+    }
+}
+
+/// Runs the daemon until `shutdown` is set or SIGINT / SIGTERM arrives; finishes the lists in
 /// flight, publishes final stats and returns the totals.
 pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     let config = wire::config(&cfg.iox_prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>().context("creating the iceoryx2 node")?;
+    let node = NodeBuilder::new().config(&config).create::<Svc>().context("creating the iceoryx2 node")?;
     // A daemon or peer killed before us leaves stale resources: clean them before serving.
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 {
         tracing::warn!(camera = %cfg.camera, cleaned = cleaned.cleanups, "removed resources of dead iceoryx2 nodes");
     }
-    let svc = wire::Services::open(&node, &cfg.camera).map_err(|e| anyhow!(e))?;
+    let svc = wire::Services::<Svc>::open(&node, &cfg.camera).map_err(|e| anyhow!(e))?;
     let det_sub = svc.detections.subscriber_builder().create().context("detections subscriber")?;
     let det_listener = svc.detections_event.listener_builder().create().context("detections listener")?;
     let frame_sub = svc.frames.subscriber_builder().create().context("frames subscriber")?;
@@ -192,348 +274,188 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         .create()
         .context("tracks publisher")?;
     let track_notifier = svc.tracks_event.notifier_builder().create().context("tracks notifier")?;
-    let stats_pub = svc.stats.publisher_builder().create().context("stats publisher")?;
-    let stats_notifier = svc.stats_event.notifier_builder().create().context("stats notifier")?;
-
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>().context("waitset")?;
-    let det_guard = waitset.attach_notification(&det_listener).context("attach detections")?;
-    let frame_guard = waitset.attach_notification(&frame_listener).context("attach frames")?;
-    let tick_guard = waitset.attach_interval(cfg.stats_interval).context("attach stats interval")?;
-
-    let mut tracker = Tracker::new(cfg.params.clone(), cfg.seed).map_err(|e| anyhow!("{e}"))?;
-    let fan = Threads(cfg.threads.max(1));
-    let mut pending: VecDeque<Pending> = VecDeque::new();
-    let mut frames: VecDeque<FrameSample> = VecDeque::new();
-    let mut lat = Latency {
-        ingest: hist(),
-        step: hist(),
-        e2e: hist(),
-        e2e_all: hist(),
-        ingest_all: hist(),
-        step_all: hist(),
-        prepare_all: hist(),
-        full_all: hist(),
-        since: Instant::now(),
-        frames_at: 0,
+    let house = Housekeeping {
+        cfg,
+        node: &node,
+        detections: &svc.detections,
+        stats_pub: svc.stats.publisher_builder().create().context("stats publisher")?,
+        stats_notifier: svc.stats_event.notifier_builder().create().context("stats notifier")?,
     };
-    let mut sum = RunSummary { dead_nodes_cleaned: cleaned.cleanups, ..Default::default() };
-    let mut rej = validate::Rejections::default();
-    let mut limit = validate::RateLimit::new(Duration::from_secs(1));
-    let mut last_frame_id: Option<u64> = None;
-    let mut detector_seen = false;
-    let (mut last_arrival, mut period): (Option<Instant>, Option<Duration>) = (None, None);
-    let mut sequence = 0u64;
-    // Particle sampling and PSO for the next list, run ahead of its detections: right after a
-    // publish when no frames are expected, else as soon as the next frame is here.
-    let mut ahead: Option<gentrack::Prepared> = None;
-    let mut ahead_for: Option<(u64, bool)> = None;
-    let mut last_tracked: Option<u64> = None;
-    let mut ahead_ns = 0u64;
+
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
+    let wake = Wake {
+        waitset: &waitset,
+        det: (&det_listener, waitset.attach_notification(&det_listener).context("attach detections")?),
+        frame: (&frame_listener, waitset.attach_notification(&frame_listener).context("attach frames")?),
+        tick: waitset.attach_interval(cfg.stats_interval).context("attach stats interval")?,
+    };
+
+    let borrowed = AtomicUsize::new(0);
+    let mut ingest = ingest::Ingest::new(&cfg.camera, cfg.max_detections, det_sub, frame_sub, &borrowed);
+    let stage = stage::TrackStage::new(cfg)?;
+    let publish = publish::Publish::new(track_pub, track_notifier);
+    let books = Mutex::new(Books::new(cleaned.cleanups));
+    tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), pipeline = cfg.pipeline, "gentrackd serving");
+
+    if cfg.pipeline {
+        serve_pipelined(cfg, shutdown, &wake, &house, &mut ingest, stage, publish, &books)?;
+    } else {
+        serve_inline(cfg, shutdown, &wake, &house, &mut ingest, stage, publish, &books)?;
+    }
+    house.publish_stats(&books);
+    drop(ingest);
+    let (sum, e2e) = books.into_inner().expect("books").finish();
+    if let Some(path) = &cfg.histogram_log {
+        write_histogram_log(path, &e2e).with_context(|| format!("{}: cannot write histogram log", path.display()))?;
+    }
+    tracing::info!(frames = sum.frames, published = sum.published, "gentrackd stopped");
+    Ok(sum)
+}
+
+/// Every stage on the calling thread, one after the other.
+#[allow(clippy::too_many_arguments)]
+fn serve_inline<'a>(
+    cfg: &'a DaemonConfig,
+    shutdown: &AtomicBool,
+    wake: &Wake<'_, '_>,
+    house: &Housekeeping<'_>,
+    ingest: &mut ingest::Ingest<'a>,
+    mut stage: stage::TrackStage<'a>,
+    mut publish: publish::Publish,
+    books: &Mutex<Books>,
+) -> Result<()> {
     let mut tick_due = false;
-    tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), "gentrackd serving");
-
-    let publish_stats = |sum: &RunSummary, rej: &validate::Rejections, lat: &mut Latency| {
-        let dt = lat.since.elapsed().as_secs_f64().max(1e-9);
-        let fps = (sum.frames - lat.frames_at) as f64 / dt;
-        let snap = wire::StatsSnapshot {
-            taken_ns: wire::monotonic_ns(),
-            frames: sum.frames,
-            fps: fps as f32,
-            frames_missing: sum.frames_missing.min(u32::MAX as u64) as u32,
-            dropped: rej.frame_gap,
-            rejected_detections: rej.detections(),
-            ingest: summary(&lat.ingest),
-            step: summary(&lat.step),
-            end_to_end: summary(&lat.e2e),
-            rejections: *rej,
-            dead_nodes_cleaned: sum.dead_nodes_cleaned,
-        };
-        if let Err(e) = stats_pub.send_copy(snap) {
-            tracing::warn!("stats publish failed: {e:?}");
-        } else {
-            let _ = stats_notifier.notify();
-        }
-        tracing::info!(
-            camera = %cfg.camera,
-            fps = format!("{fps:.1}"),
-            e2e_p50_us = snap.end_to_end.p50_us,
-            e2e_p99_us = snap.end_to_end.p99_us,
-            e2e_p999_us = snap.end_to_end.p999_us,
-            e2e_max_us = snap.end_to_end.max_us,
-            ingest_p50_us = snap.ingest.p50_us,
-            ingest_p99_us = snap.ingest.p99_us,
-            step_p50_us = snap.step.p50_us,
-            step_p99_us = snap.step.p99_us,
-            rejected = snap.rejected_detections,
-            "stats"
-        );
-        lat.ingest.reset();
-        lat.step.reset();
-        lat.e2e.reset();
-        lat.since = Instant::now();
-        lat.frames_at = sum.frames;
-    };
-
     loop {
         let stop = shutdown.load(Ordering::Relaxed);
         // Track every list whose frame is here, or whose wait is over.
-        while let Some(p) = pending.front() {
-            let want = p.header.frame_id;
-            let frame = frames.iter().find(|f| f.user_header().frame_id == want);
-            if frame.is_none() && p.received.elapsed() < cfg.frame_wait && !stop {
-                break;
-            }
-            let p = pending.pop_front().expect("front exists");
-            if p.restart {
-                tracker.reset();
-                tracing::warn!(camera = %cfg.camera, frame_id = want, "frame id went back: a new stream starts (tracker reset)");
-            }
-            let image = frame.and_then(frame_view);
-            if image.is_none() && !cfg.frame_wait.is_zero() {
-                sum.frames_missing += 1;
-            }
-            let size = (p.header.image_width > 0 && p.header.image_height > 0)
-                .then_some((p.header.image_width as f64, p.header.image_height as f64));
-            let t0 = Instant::now();
-            let input = FrameInput { frame: p.header.frame_id, detections: &p.detections, image, image_size: size };
-            let used = ahead.as_ref().is_some_and(|a| tracker.fits(a, &input));
-            let out = tracker.step_prepared(&input, ahead.take(), &fan);
-            ahead_for = None;
-            last_tracked = Some(want);
-            let step_ns = (t0.elapsed().as_nanos() as u64).max(1);
-            lat.step.record(step_ns).ok();
-            lat.step_all.record(step_ns).ok();
-            lat.full_all.record(step_ns + if used { ahead_ns } else { 0 }).ok();
-            sum.frames += 1;
-            sum.rejected += out.rejected as u64;
-            // Frames at or before this list are of no further use.
-            while frames.front().is_some_and(|f| f.user_header().frame_id <= want) {
-                frames.pop_front();
-            }
-            match track_pub.loan_slice_uninit(out.tracks.len()) {
-                Ok(mut s) => {
-                    let now = wire::monotonic_ns();
-                    *s.user_header_mut() = wire::TrackListHeader {
-                        frame_id: p.header.frame_id,
-                        capture_ns: p.header.capture_ns,
-                        publish_ns: now,
-                        sequence,
-                    };
-                    let s = s.write_from_fn(|i| wire::WireTrack::from_core(&out.tracks[i]));
-                    match s.send() {
-                        Ok(_) => {
-                            sequence += 1;
-                            sum.published += 1;
-                            let _ = track_notifier.notify();
-                            let e2e = now.saturating_sub(p.header.capture_ns).max(1);
-                            lat.e2e.record(e2e).ok();
-                            lat.e2e_all.record(e2e).ok();
-                        }
-                        Err(e) => tracing::warn!("track list {} not sent: {e:?}", p.header.frame_id),
-                    }
-                }
-                Err(e) => tracing::warn!("track list {} not loaned: {e:?}", p.header.frame_id),
-            }
+        while let Some(t) = stage.next_ready(stop, books) {
+            publish.send(t, books);
         }
         // Housekeeping once a second, after the lists at hand are out: it must not delay them.
-        if tick_due {
-            tick_due = false;
-            let c = node.try_cleanup_dead_nodes();
-            if c.cleanups > 0 {
-                sum.dead_nodes_cleaned += c.cleanups;
-                tracing::warn!(camera = %cfg.camera, cleaned = c.cleanups, "a peer died: removed its iceoryx2 resources");
-            }
-            if detector_seen && svc.detections.dynamic_config().number_of_publishers() == 0 {
-                detector_seen = false;
-                tracing::warn!(camera = %cfg.camera, "the detector disconnected; waiting for it to come back");
-            }
-            publish_stats(&sum, &rej, &mut lat);
+        if std::mem::take(&mut tick_due) {
+            house.run(ingest, books);
         }
         if stop {
-            break;
+            return Ok(());
         }
-        // The next list's first stage, while its detections are still being made.
-        if let (Some(last), true) = (last_tracked, pending.is_empty()) {
-            let next = last + 1;
-            let frame = frames.iter().find(|f| f.user_header().frame_id == next);
-            let want_image = frame.is_some();
-            if ahead_for.is_none_or(|(id, with_image)| id != next || (want_image && !with_image))
-                && (want_image || cfg.frame_wait.is_zero())
-            {
-                let image = frame.and_then(frame_view);
-                let t0 = Instant::now();
-                ahead = Some(tracker.prepare(next, image, &fan));
-                ahead_ns = (t0.elapsed().as_nanos() as u64).max(1);
-                lat.prepare_all.record(ahead_ns).ok();
-                ahead_for = Some((next, want_image));
-            }
-        }
+        stage.run_ahead(books);
         // While lists flow at a steady rate, sleep until shortly before the next one is due and
         // poll for it from there: waking a sleeping thread costs this machine about 100 us,
         // more than the tracker's step. Idle (nothing for a second) the daemon only sleeps.
         let now = Instant::now();
-        let spin_from = match (last_arrival, period) {
-            (Some(last), Some(per))
-                if !cfg.spin.is_zero() && pending.is_empty() && now.duration_since(last) < Duration::from_secs(1) =>
-            {
-                Some(last + per.saturating_sub(cfg.spin))
-            }
-            _ => None,
-        };
-        let mut timeout = pending
-            .front()
-            .map(|p| cfg.frame_wait.saturating_sub(p.received.elapsed()))
-            .unwrap_or(Duration::from_millis(200))
-            .max(Duration::from_micros(100));
+        let spin_from = if stage.idle() { ingest.poll_from(cfg.spin, now) } else { None };
+        let mut timeout = stage.wait_left().unwrap_or(Duration::from_millis(200)).max(Duration::from_micros(100));
         // epoll, under the WaitSet, rounds a timeout up to whole milliseconds: wait one grain
         // less than the time to the polling start, and poll from whenever the wait ends.
         if let Some(at) = spin_from {
             let until = at.saturating_duration_since(now);
             timeout = if until > EPOLL_GRAIN { timeout.min(until - EPOLL_GRAIN) } else { Duration::ZERO };
         }
-        let r = waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&det_guard) {
-                        let _ = det_listener.try_wait(|_| {});
-                    } else if id.has_event_from(&frame_guard) {
-                        let _ = frame_listener.try_wait(|_| {});
-                    } else if id.has_event_from(&tick_guard) {
-                        tick_due = true;
-                    }
-                    CallbackProgression::Continue
-                },
-                timeout,
-            )
-            .context("waitset")?;
+        let woke = wake.wait(timeout)?;
+        tick_due |= woke.tick;
         if let Some(at) = spin_from {
             if Instant::now() + EPOLL_GRAIN >= at {
                 let give_up = at + 2 * cfg.spin;
-                while !det_sub.has_samples().unwrap_or(true)
-                    && !frame_sub.has_samples().unwrap_or(true)
-                    && Instant::now() < give_up
-                    && !shutdown.load(Ordering::Relaxed)
-                {
+                while ingest.nothing_waiting() && Instant::now() < give_up && !shutdown.load(Ordering::Relaxed) {
                     std::hint::spin_loop();
                 }
-                let _ = det_listener.try_wait(|_| {});
-                let _ = frame_listener.try_wait(|_| {});
+                wake.drain();
             }
         }
-        // Drain the small topic before the big one.
-        loop {
-            let s = match det_sub.receive() {
-                Ok(Some(s)) => s,
-                Ok(None) => break,
-                Err(e) => {
-                    if let Some(n) = limit.hit("receive_detections", Instant::now()) {
-                        tracing::warn!(camera = %cfg.camera, error = ?e, events = n, "receiving detections failed");
-                    }
-                    break;
-                }
-            };
-            let header = *s.user_header();
-            let now = Instant::now();
-            let ingest_ns = wire::monotonic_ns().saturating_sub(header.capture_ns).max(1);
-            lat.ingest.record(ingest_ns).ok();
-            lat.ingest_all.record(ingest_ns).ok();
-            detector_seen = true;
-            if let Some(last) = last_arrival {
-                let gap = now.duration_since(last);
-                if gap < Duration::from_millis(500) {
-                    period = Some(period.map_or(gap, |p| (p * 7 + gap) / 8));
-                }
-            }
-            last_arrival = Some(now);
-            let restart = match validate::frame_order(last_frame_id, header.frame_id) {
-                validate::FrameOrder::Next => false,
-                validate::FrameOrder::Jump { missing } => {
-                    rej.frame_gap += missing;
-                    if let Some(n) = limit.hit("frame_gap", now) {
-                        tracing::warn!(camera = %cfg.camera, frame_id = header.frame_id, missing, events = n, "frame ids skipped");
-                    }
-                    false
-                }
-                validate::FrameOrder::Duplicate => {
-                    rej.duplicate_frame += 1;
-                    if let Some(n) = limit.hit("duplicate_frame", now) {
-                        tracing::warn!(camera = %cfg.camera, frame_id = header.frame_id, events = n, "repeated frame id: list rejected");
-                    }
-                    continue;
-                }
-                validate::FrameOrder::Restart => {
-                    rej.stream_restart += 1;
-                    frames.retain(|f| {
-                        f.user_header().frame_id >= header.frame_id
-                            && f.user_header().frame_id < header.frame_id + wire::FRAME_BUFFER as u64
-                    });
-                    true
-                }
-            };
-            last_frame_id = Some(header.frame_id);
-            let before = rej.detections();
-            let detections = validate::detections(s.payload(), &header, cfg.max_detections, &mut rej);
-            if rej.detections() > before {
-                if let Some(n) = limit.hit("detections", now) {
-                    tracing::warn!(camera = %cfg.camera, frame_id = header.frame_id, events = n, counts = ?rej, "invalid detections rejected");
-                }
-            }
-            pending.push_back(Pending { header, detections, received: now, restart });
-        }
-        loop {
-            // Hold fewer frames than the subscriber may borrow, so receiving never fails for it.
-            while frames.len() >= wire::FRAME_BORROWS - 1 {
-                frames.pop_front();
-                sum.frames_evicted += 1;
-            }
-            let f = match frame_sub.receive() {
-                Ok(Some(f)) => f,
-                Ok(None) => break,
-                Err(e) => {
-                    if let Some(n) = limit.hit("receive_frames", Instant::now()) {
-                        tracing::warn!(camera = %cfg.camera, error = ?e, events = n, "receiving frames failed");
-                    }
-                    break;
-                }
-            };
-            match validate::frame(f.user_header(), f.payload().len()) {
-                Ok(_) => {
-                    frames.push_back(f);
-                    if frames.len() > wire::FRAME_BUFFER {
-                        frames.pop_front();
-                        sum.frames_evicted += 1;
-                    }
-                }
-                Err(problem) => {
-                    match problem {
-                        validate::FrameProblem::UnknownPixelFormat => rej.unknown_pixel_format += 1,
-                        validate::FrameProblem::BadSize => rej.bad_frame += 1,
-                    }
-                    if let Some(n) = limit.hit("frame", Instant::now()) {
-                        tracing::warn!(camera = %cfg.camera, frame_id = f.user_header().frame_id, ?problem, events = n, "frame rejected");
-                    }
-                }
-            }
-        }
-        if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        ingest.receive(books, &mut |i| stage.accept(i, books));
+        if woke.terminate {
             tracing::info!("termination requested");
             shutdown.store(true, Ordering::Relaxed);
         }
     }
-    publish_stats(&sum, &rej, &mut lat);
-    sum.end_to_end = totals(&lat.e2e_all);
-    sum.ingest = totals(&lat.ingest_all);
-    sum.step = totals(&lat.step_all);
-    sum.prepare = totals(&lat.prepare_all);
-    sum.full_step = totals(&lat.full_all);
-    sum.rejections = rej;
-    sum.rejected += rej.detections();
-    if let Some(path) = &cfg.histogram_log {
-        write_histogram_log(path, &lat.e2e_all)
-            .with_context(|| format!("{}: cannot write histogram log", path.display()))?;
-    }
-    tracing::info!(frames = sum.frames, published = sum.published, "gentrackd stopped");
-    Ok(sum)
+}
+
+/// Each stage on its own thread, joined by crossbeam channels: ingest (the calling thread) ->
+/// tracking (pairing, the stage run ahead, the step, PSO fanned out over `threads`) ->
+/// publish. Lists of one camera stay in order; the tracks are the same as inline.
+#[allow(clippy::too_many_arguments)]
+fn serve_pipelined<'a>(
+    cfg: &'a DaemonConfig,
+    shutdown: &AtomicBool,
+    wake: &Wake<'_, '_>,
+    house: &Housekeeping<'_>,
+    ingest: &mut ingest::Ingest<'a>,
+    mut stage: stage::TrackStage<'a>,
+    mut publish: publish::Publish,
+    books: &Mutex<Books>,
+) -> Result<()> {
+    use crossbeam::channel::{unbounded, RecvTimeoutError, TryRecvError};
+    let (to_track, inputs) = unbounded::<ingest::Input<'a>>();
+    let (to_publish, tracked) = unbounded::<stage::Tracked>();
+    std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .name(format!("{}-track", cfg.camera))
+            .spawn_scoped(s, move || {
+                let mut open = true;
+                loop {
+                    while let Some(t) = stage.next_ready(!open, books) {
+                        let _ = to_publish.send(t);
+                    }
+                    if !open {
+                        return;
+                    }
+                    // Take what is queued before running ahead: a list may be waiting.
+                    match inputs.try_recv() {
+                        Ok(i) => {
+                            stage.accept(i, books);
+                            continue;
+                        }
+                        Err(TryRecvError::Disconnected) => open = false,
+                        Err(TryRecvError::Empty) => {
+                            stage.run_ahead(books);
+                            let r = match stage.wait_left() {
+                                Some(left) => inputs.recv_timeout(left),
+                                None => inputs.recv().map_err(|_| RecvTimeoutError::Disconnected),
+                            };
+                            match r {
+                                Ok(i) => stage.accept(i, books),
+                                Err(RecvTimeoutError::Timeout) => {}
+                                Err(RecvTimeoutError::Disconnected) => open = false,
+                            }
+                        }
+                    }
+                }
+            })
+            .context("starting the tracking thread")?;
+        std::thread::Builder::new()
+            .name(format!("{}-publish", cfg.camera))
+            .spawn_scoped(s, move || {
+                for t in tracked {
+                    publish.send(t, books);
+                }
+            })
+            .context("starting the publish thread")?;
+        let mut tick_due = false;
+        let r = loop {
+            if std::mem::take(&mut tick_due) {
+                house.run(ingest, books);
+            }
+            if shutdown.load(Ordering::Relaxed) {
+                break Ok(());
+            }
+            let woke = match wake.wait(Duration::from_millis(200)) {
+                Ok(w) => w,
+                Err(e) => break Err(e),
+            };
+            tick_due |= woke.tick;
+            ingest.receive(books, &mut |i| {
+                let _ = to_track.send(i);
+            });
+            if woke.terminate {
+                tracing::info!("termination requested");
+                shutdown.store(true, Ordering::Relaxed);
+            }
+        };
+        // Closing the channel lets the tracking thread finish the lists in flight, then the
+        // publish thread; the scope joins both.
+        drop(to_track);
+        r
+    })
 }
 
 /// Serves every camera on its own thread until `shutdown` is set or a termination signal

@@ -30,6 +30,9 @@ struct Args {
     /// Poll for the next list from this many microseconds before it is due (0: always sleep).
     #[arg(long, default_value_t = gentrackd::DEFAULT_SPIN.as_micros() as u64)]
     spin_us: u64,
+    /// Run the camera's stages on their own threads (ingest -> tracking -> publish).
+    #[arg(long, conflicts_with = "spin_us")]
+    pipeline: bool,
     /// Serve the cameras of this TOML file (see deploy/gentrackd.toml); other flags but
     /// --iox-prefix are then ignored.
     #[arg(long)]
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
             cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
             cfg.histogram_log = a.histogram_log.clone();
             cfg.spin = Duration::from_micros(a.spin_us.min(20_000));
+            cfg.pipeline = a.pipeline;
             vec![cfg]
         }
     };

@@ -246,16 +246,18 @@ pub fn prefix_from(arg: Option<&str>) -> String {
     arg.map(str::to_string).or_else(|| std::env::var("GENTRACK_IOX_PREFIX").ok()).unwrap_or_else(|| "gentrack_".into())
 }
 
-/// A camera's four topics, each with its event service.
-pub struct Services {
-    pub detections: publish_subscribe::PortFactory<ipc::Service, [WireDetection], DetectionListHeader>,
-    pub detections_event: event::PortFactory<ipc::Service>,
-    pub frames: publish_subscribe::PortFactory<ipc::Service, [u8], FrameHeader>,
-    pub frames_event: event::PortFactory<ipc::Service>,
-    pub tracks: publish_subscribe::PortFactory<ipc::Service, [WireTrack], TrackListHeader>,
-    pub tracks_event: event::PortFactory<ipc::Service>,
-    pub stats: publish_subscribe::PortFactory<ipc::Service, StatsSnapshot, ()>,
-    pub stats_event: event::PortFactory<ipc::Service>,
+/// A camera's four topics, each with its event service. `S` is the iceoryx2 service kind:
+/// `ipc::Service` for a port kept on one thread, `ipc_threadsafe::Service` for ports and samples
+/// handed between threads (the daemon's stage threads); both talk over the same shared memory.
+pub struct Services<S: Service = ipc::Service> {
+    pub detections: publish_subscribe::PortFactory<S, [WireDetection], DetectionListHeader>,
+    pub detections_event: event::PortFactory<S>,
+    pub frames: publish_subscribe::PortFactory<S, [u8], FrameHeader>,
+    pub frames_event: event::PortFactory<S>,
+    pub tracks: publish_subscribe::PortFactory<S, [WireTrack], TrackListHeader>,
+    pub tracks_event: event::PortFactory<S>,
+    pub stats: publish_subscribe::PortFactory<S, StatsSnapshot, ()>,
+    pub stats_event: event::PortFactory<S>,
 }
 
 fn name(camera: &str, topic: &str) -> Result<ServiceName, String> {
@@ -263,14 +265,14 @@ fn name(camera: &str, topic: &str) -> Result<ServiceName, String> {
     n.as_str().try_into().map_err(|e| format!("service name '{n}': {e:?}"))
 }
 
-impl Services {
+impl<S: Service> Services<S> {
     /// Opens (or creates) every service of `camera` with the contract's QoS.
-    pub fn open(node: &Node<ipc::Service>, camera: &str) -> Result<Self, String> {
+    pub fn open(node: &Node<S>, camera: &str) -> Result<Self, String> {
         fn err<E: core::fmt::Debug>(camera: &str, t: &str) -> impl Fn(E) -> String {
             let n = service_name(camera, t);
             move |e| format!("service {n}: {e:?}")
         }
-        let ev = |t: &str| -> Result<event::PortFactory<ipc::Service>, String> {
+        let ev = |t: &str| -> Result<event::PortFactory<S>, String> {
             node.service_builder(&name(camera, t)?)
                 .event()
                 .max_notifiers(8)

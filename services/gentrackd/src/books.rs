@@ -1,0 +1,148 @@
+//! One camera's counters and latency histograms, written by its stages and read for the stats
+//! snapshots. Behind a mutex, so the stages may run on one thread or on several.
+
+use crate::{validate, LatencyTotals, RunSummary};
+use gentrack_wire as wire;
+use hdrhistogram::Histogram;
+use std::time::Instant;
+
+fn hist() -> Histogram<u64> {
+    Histogram::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds")
+}
+
+fn totals(h: &Histogram<u64>) -> LatencyTotals {
+    let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
+    LatencyTotals { p50_us: q(0.5), p99_us: q(0.99), p999_us: q(0.999), max_us: h.max() as f64 / 1000.0 }
+}
+
+fn summary(h: &Histogram<u64>) -> wire::LatencySummary {
+    let us = |v: u64| v as f32 / 1000.0;
+    wire::LatencySummary {
+        p50_us: us(h.value_at_quantile(0.5)),
+        p99_us: us(h.value_at_quantile(0.99)),
+        p999_us: us(h.value_at_quantile(0.999)),
+        max_us: us(h.max()),
+    }
+}
+
+/// Whole-run histograms of each stage, in nanoseconds.
+struct Stages {
+    ingest: Histogram<u64>,
+    queue: Histogram<u64>,
+    step: Histogram<u64>,
+    prepare: Histogram<u64>,
+    full: Histogram<u64>,
+    publish: Histogram<u64>,
+    e2e: Histogram<u64>,
+}
+
+impl Stages {
+    fn new() -> Self {
+        Stages {
+            ingest: hist(),
+            queue: hist(),
+            step: hist(),
+            prepare: hist(),
+            full: hist(),
+            publish: hist(),
+            e2e: hist(),
+        }
+    }
+}
+
+/// Counters, whole-run histograms and the histograms of the current stats interval.
+pub(crate) struct Books {
+    pub sum: RunSummary,
+    pub rej: validate::Rejections,
+    all: Stages,
+    ingest: Histogram<u64>,
+    step: Histogram<u64>,
+    e2e: Histogram<u64>,
+    since: Instant,
+    frames_at: u64,
+}
+
+impl Books {
+    pub fn new(dead_nodes_cleaned: u64) -> Self {
+        Books {
+            sum: RunSummary { dead_nodes_cleaned, ..Default::default() },
+            rej: Default::default(),
+            all: Stages::new(),
+            ingest: hist(),
+            step: hist(),
+            e2e: hist(),
+            since: Instant::now(),
+            frames_at: 0,
+        }
+    }
+
+    /// Capture stamp to the daemon holding the list.
+    pub fn ingest(&mut self, ns: u64) {
+        self.ingest.record(ns.max(1)).ok();
+        self.all.ingest.record(ns.max(1)).ok();
+    }
+
+    /// A list tracked: held -> step start (`queue`), the step on the latency path, and the
+    /// whole step with its stage run ahead (`full`).
+    pub fn tracked(&mut self, queue_ns: u64, step_ns: u64, full_ns: u64) {
+        self.sum.frames += 1;
+        self.all.queue.record(queue_ns.max(1)).ok();
+        self.step.record(step_ns.max(1)).ok();
+        self.all.step.record(step_ns.max(1)).ok();
+        self.all.full.record(full_ns.max(1)).ok();
+    }
+
+    /// The stage run ahead of a list.
+    pub fn prepared(&mut self, ns: u64) {
+        self.all.prepare.record(ns.max(1)).ok();
+    }
+
+    /// A track list sent: step end -> sent (`publish_ns`) and capture -> sent (`e2e_ns`).
+    pub fn published(&mut self, publish_ns: u64, e2e_ns: u64) {
+        self.sum.published += 1;
+        self.all.publish.record(publish_ns.max(1)).ok();
+        self.e2e.record(e2e_ns.max(1)).ok();
+        self.all.e2e.record(e2e_ns.max(1)).ok();
+    }
+
+    /// The snapshot of the interval since the last one; starts the next interval.
+    pub fn snapshot(&mut self) -> wire::StatsSnapshot {
+        let dt = self.since.elapsed().as_secs_f64().max(1e-9);
+        let fps = (self.sum.frames - self.frames_at) as f64 / dt;
+        let snap = wire::StatsSnapshot {
+            taken_ns: wire::monotonic_ns(),
+            frames: self.sum.frames,
+            fps: fps as f32,
+            frames_missing: self.sum.frames_missing.min(u32::MAX as u64) as u32,
+            dropped: self.rej.frame_gap,
+            rejected_detections: self.rej.detections(),
+            ingest: summary(&self.ingest),
+            step: summary(&self.step),
+            end_to_end: summary(&self.e2e),
+            rejections: self.rej,
+            dead_nodes_cleaned: self.sum.dead_nodes_cleaned,
+        };
+        self.ingest.reset();
+        self.step.reset();
+        self.e2e.reset();
+        self.since = Instant::now();
+        self.frames_at = self.sum.frames;
+        snap
+    }
+
+    /// The run's totals, and its end-to-end histogram for the interval log.
+    pub fn finish(self) -> (RunSummary, Histogram<u64>) {
+        let mut sum = self.sum;
+        let a = &self.all;
+        sum.end_to_end = totals(&a.e2e);
+        sum.ingest = totals(&a.ingest);
+        sum.queue = totals(&a.queue);
+        sum.step = totals(&a.step);
+        sum.prepare = totals(&a.prepare);
+        sum.full_step = totals(&a.full);
+        sum.publish = totals(&a.publish);
+        sum.rejections = self.rej;
+        sum.rejected += self.rej.detections();
+        (sum, self.all.e2e)
+    }
+}

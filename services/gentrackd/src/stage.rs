@@ -1,0 +1,145 @@
+//! The tracking stage: pairs each detection list with its frame, runs particle sampling and
+//! PSO for the next list ahead of its detections, and steps the tracker.
+
+use crate::books::Books;
+use crate::ingest::{Held, Input, Pending};
+use crate::{frame_view, DaemonConfig};
+use anyhow::{anyhow, Result};
+use gentrack::{FrameInput, Prepared, Threads, TrackOutput, Tracker};
+use gentrack_wire as wire;
+use std::collections::VecDeque;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// A tracked list, ready to publish.
+pub(crate) struct Tracked {
+    pub header: wire::DetectionListHeader,
+    pub tracks: Vec<TrackOutput>,
+    /// When its step ended.
+    pub stepped: Instant,
+}
+
+pub(crate) struct TrackStage<'a> {
+    cfg: &'a DaemonConfig,
+    tracker: Tracker,
+    fan: Threads,
+    pending: VecDeque<Pending>,
+    frames: VecDeque<Held<'a>>,
+    /// Particle sampling and PSO for the next list, run ahead of its detections: right after a
+    /// publish when no frames are expected, else as soon as the next frame is here.
+    ahead: Option<Prepared>,
+    /// The frame id the stage ahead is for, and whether it had that frame's image.
+    ahead_for: Option<(u64, bool)>,
+    ahead_ns: u64,
+    last_tracked: Option<u64>,
+}
+
+impl<'a> TrackStage<'a> {
+    pub fn new(cfg: &'a DaemonConfig) -> Result<Self> {
+        Ok(TrackStage {
+            cfg,
+            tracker: Tracker::new(cfg.params.clone(), cfg.seed).map_err(|e| anyhow!("{e}"))?,
+            fan: Threads(cfg.threads.max(1)),
+            pending: VecDeque::new(),
+            frames: VecDeque::new(),
+            ahead: None,
+            ahead_for: None,
+            ahead_ns: 0,
+            last_tracked: None,
+        })
+    }
+
+    /// Takes a list or a frame from the ingest stage.
+    pub fn accept(&mut self, input: Input<'a>, books: &Mutex<Books>) {
+        match input {
+            Input::List(p) => {
+                if p.restart {
+                    // Frames of the old stream are of no use to the new one.
+                    let id = p.header.frame_id;
+                    self.frames.retain(|f| {
+                        let fid = f.sample.user_header().frame_id;
+                        fid >= id && fid < id + wire::FRAME_BUFFER as u64
+                    });
+                }
+                self.pending.push_back(p);
+            }
+            Input::Frame(f) => {
+                self.frames.push_back(f);
+                if self.frames.len() > wire::FRAME_BUFFER {
+                    self.frames.pop_front();
+                    books.lock().expect("books").sum.frames_evicted += 1;
+                }
+            }
+        }
+    }
+
+    /// No list is waiting.
+    pub fn idle(&self) -> bool {
+        self.pending.is_empty()
+    }
+
+    /// How much longer the oldest list may wait for its frame; None without a list.
+    pub fn wait_left(&self) -> Option<Duration> {
+        self.pending.front().map(|p| self.cfg.frame_wait.saturating_sub(p.received.elapsed()))
+    }
+
+    /// Tracks the oldest list if its frame is here or its wait is over (at `stop`, without
+    /// waiting).
+    pub fn next_ready(&mut self, stop: bool, books: &Mutex<Books>) -> Option<Tracked> {
+        let p = self.pending.front()?;
+        let want = p.header.frame_id;
+        let found = self.frames.iter().any(|f| f.sample.user_header().frame_id == want);
+        if !found && p.received.elapsed() < self.cfg.frame_wait && !stop {
+            return None;
+        }
+        let p = self.pending.pop_front().expect("front exists");
+        if p.restart {
+            self.tracker.reset();
+            tracing::warn!(camera = %self.cfg.camera, frame_id = want, "frame id went back: a new stream starts (tracker reset)");
+        }
+        let frame = self.frames.iter().find(|f| f.sample.user_header().frame_id == want);
+        let image = frame.and_then(|f| frame_view(&f.sample));
+        let missing = image.is_none() && !self.cfg.frame_wait.is_zero();
+        let size = (p.header.image_width > 0 && p.header.image_height > 0)
+            .then_some((p.header.image_width as f64, p.header.image_height as f64));
+        let t0 = Instant::now();
+        let queue_ns = t0.duration_since(p.received).as_nanos() as u64;
+        let input = FrameInput { frame: want, detections: &p.detections, image, image_size: size };
+        let used = self.ahead.as_ref().is_some_and(|a| self.tracker.fits(a, &input));
+        let out = self.tracker.step_prepared(&input, self.ahead.take(), &self.fan);
+        let stepped = Instant::now();
+        self.ahead_for = None;
+        self.last_tracked = Some(want);
+        let step_ns = stepped.duration_since(t0).as_nanos() as u64;
+        {
+            let mut b = books.lock().expect("books");
+            b.tracked(queue_ns, step_ns, step_ns + if used { self.ahead_ns } else { 0 });
+            b.sum.rejected += out.rejected as u64;
+            b.sum.frames_missing += missing as u64;
+        }
+        // Frames at or before this list are of no further use.
+        while self.frames.front().is_some_and(|f| f.sample.user_header().frame_id <= want) {
+            self.frames.pop_front();
+        }
+        Some(Tracked { header: p.header, tracks: out.tracks, stepped })
+    }
+
+    /// While no list waits, runs the next list's first stage (its detections are still being
+    /// made): once per list, and again when its frame arrives after a stage made without it.
+    pub fn run_ahead(&mut self, books: &Mutex<Books>) {
+        let (Some(last), true) = (self.last_tracked, self.pending.is_empty()) else { return };
+        let next = last + 1;
+        let frame = self.frames.iter().find(|f| f.sample.user_header().frame_id == next);
+        let with_image = frame.is_some();
+        let stale = self.ahead_for.is_none_or(|(id, had)| id != next || (with_image && !had));
+        if !stale || !(with_image || self.cfg.frame_wait.is_zero()) {
+            return;
+        }
+        let image = frame.and_then(|f| frame_view(&f.sample));
+        let t0 = Instant::now();
+        self.ahead = Some(self.tracker.prepare(next, image, &self.fan));
+        self.ahead_ns = t0.elapsed().as_nanos() as u64;
+        books.lock().expect("books").prepared(self.ahead_ns);
+        self.ahead_for = Some((next, with_image));
+    }
+}
