@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # Three processes over iceoryx2 on MOT17-04 public detections: gentrack replay (30 fps) ->
 # gentrackd -> gentrack tap; then checks that all 1050 lists arrived and equal `gentrack track`.
-# usage: bench/scripts/three-process.sh [FPS]
+# usage: bench/scripts/three-process.sh [FPS] [GENTRACKD FLAGS...]   (e.g. 30 --pipeline)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 b=$root/target/release
 det=${GENTRACK_DATA:-$root/../shared/data}/mot17/MOT17-04/det-frcnn.csv
 fps=${1:-30}
+shift || true
 p=gt3p$$_
 out=$(mktemp -d)
-"$b/gentrackd" --camera cam0 --iox-prefix $p --histogram-log "$out/e2e.hlog" 2> "$out/daemon.log" &
+"$b/gentrackd" --camera cam0 --iox-prefix $p "$@" --histogram-log "$out/e2e.hlog" 2> "$out/daemon.log" &
 d=$!
 "$b/gentrack" tap --camera cam0 --iox-prefix $p --count 1050 --idle-exit 10 --out "$out/tap.txt" --latency "$out/lat.json" &
 t=$!
