@@ -189,6 +189,22 @@ pub struct Params {
     /// recovered (eq. 25) or not: recovery keeps a track alive for its next match, but reporting
     /// recovered tracks beyond this added false positives with frames (bench/README.md).
     pub report_weak_frames: u32,
+    /// Output policy: a weak track is reported only while its innovation (the running mean of
+    /// the motion cost at its matches, in [0, 1]) is at most this. A track whose detections
+    /// kept jumping around its motion model (partial or merged boxes in tight groups) has an
+    /// extrapolated box that is often wrong: on TUD two in three reported weak boxes were false
+    /// positives, against one in sixteen on MOT17; 0.02 drops 59 of TUD's 171 false weak boxes
+    /// and 26 of its 86 right ones, and almost nothing on MOT17 or the sim scenes, whose weak
+    /// boxes are 96-99 % right at innovations up to 0.02. A lower gate gains a little more on
+    /// TUD but costs the sims 11-13 HOTA (0.0075). 1 reports every weak track up to
+    /// `report_weak_frames` (bench/README.md).
+    pub report_innovation: f64,
+    /// Output policy: the box reported for a matched track is the detection moved this share
+    /// of the way towards the motion model's prediction (a fixed-gain filter, once the track
+    /// has two earlier matches), which evens out detection jitter; the state stays the
+    /// detection (eq. 22). 0 reports the detection. 0.3: sim scenes +2.3 HOTA, TUD +0.5, MOT17
+    /// level; 0.4 and up cost MOT17-05 (a moving camera at 14 fps) more than they gain.
+    pub report_smoothing: f64,
     /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
     pub nei_expand: f64,
     /// sigma_s: step of the neighbour adjustment (eq. 31), applied every weak frame, so it
@@ -263,6 +279,8 @@ impl Params {
             border_margin: 0.1,
             border_age_step: 2,
             report_weak_frames: 5,
+            report_innovation: 0.02,
+            report_smoothing: 0.3,
             nei_expand: 2.0,
             sigma_s: 0.005,
             template_keep: 0.7,
@@ -304,11 +322,15 @@ impl Params {
             ("rho_re", self.rho_re),
             ("sigma_s", self.sigma_s),
             ("size_velocity", self.size_velocity),
+            ("report_innovation", self.report_innovation),
         ];
         for (f, v) in unit {
             if !(0.0..=1.0).contains(&v) {
                 return err(f, format!("{v} is not in [0, 1]"));
             }
+        }
+        if !(0.0..1.0).contains(&self.report_smoothing) {
+            return err("report_smoothing", format!("{} is not in [0, 1)", self.report_smoothing));
         }
         if !(0.0..1.0).contains(&self.template_keep) {
             return err("template_keep", format!("{} is not in [0, 1)", self.template_keep));
@@ -416,6 +438,8 @@ impl Params {
         "border_margin",
         "border_age_step",
         "report_weak_frames",
+        "report_innovation",
+        "report_smoothing",
         "nei_expand",
         "sigma_s",
         "template_keep",
@@ -475,6 +499,8 @@ impl Params {
             "border_margin" => self.border_margin = num()?,
             "border_age_step" => self.border_age_step = whole()?,
             "report_weak_frames" => self.report_weak_frames = whole()?,
+            "report_innovation" => self.report_innovation = num()?,
+            "report_smoothing" => self.report_smoothing = num()?,
             "nei_expand" => self.nei_expand = num()?,
             "sigma_s" => self.sigma_s = num()?,
             "template_keep" => self.template_keep = num()?,

@@ -54,6 +54,8 @@ pub struct Track {
     pub recovered: bool,
     /// Running mean of the motion cost at this track's matches (see `Params::gate_adapt`).
     pub innovation: f64,
+    /// The box to report this frame when it is not the state's (see `Params::report_smoothing`).
+    pub shown: Option<State>,
 }
 
 /// Weight of the newest match in the running innovation mean.
@@ -82,6 +84,7 @@ impl Track {
             particles: Vec::new(),
             recovered: false,
             innovation: 0.0,
+            shown: None,
         }
     }
 
@@ -103,6 +106,11 @@ impl Track {
     /// The current box.
     pub fn bbox(&self) -> Bbox {
         Bbox::from_state(&self.x)
+    }
+
+    /// The box to report: the state's, or after a match the smoothed one.
+    pub fn shown_bbox(&self) -> Bbox {
+        Bbox::from_state(self.shown.as_ref().unwrap_or(&self.x))
     }
 
     /// A match (eq. 22): the state becomes the detection, penalty and age reset. The measured

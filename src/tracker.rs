@@ -40,8 +40,9 @@ pub struct FrameInput<'a> {
 pub struct TrackOutput {
     /// Stable id, from 1.
     pub id: u64,
-    /// Reported box: the matched detection for strong tracks, the swarm's (or motion's) estimate
-    /// for weak ones.
+    /// Reported box: for strong tracks the matched detection, moved `report_smoothing` of the
+    /// way towards the motion model's prediction; for weak ones the swarm's (or motion's)
+    /// estimate.
     pub bbox: Bbox,
     /// Confidence of the last matched detection.
     pub score: f64,
@@ -282,11 +283,15 @@ impl Tracker {
             if p.particle_init == ParticleInit::FromParticles {
                 t.particles = plans[i].particles.clone();
             }
+            t.shown = None;
             match matched[i] {
                 Some((di, motion)) => {
                     let d = &dets[di];
                     t.observe_innovation(motion);
                     t.strong(&d.bbox, d.score, d.class_id, &p);
+                    if p.report_smoothing > 0.0 && t.hits > 2 {
+                        t.shown = Some(t.x + (predicted[i] - t.x) * p.report_smoothing);
+                    }
                     if let Some(img) = image.as_ref() {
                         hog(img, &d.bbox, &layout, &mut feat);
                         t.learn_template(&feat, p.template_keep);
@@ -352,7 +357,9 @@ impl Tracker {
             let report = match t.state {
                 TrackState::Strong => t.hits >= p.min_hits || t.id.is_some(),
                 TrackState::New => p.min_hits <= 1 || warmup,
-                TrackState::Weak => t.id.is_some() && t.misses <= p.report_weak_frames,
+                TrackState::Weak => {
+                    t.id.is_some() && t.misses <= p.report_weak_frames && t.innovation <= p.report_innovation
+                }
             };
             if !report {
                 continue;
@@ -364,7 +371,7 @@ impl Tracker {
             });
             out.push(TrackOutput {
                 id,
-                bbox: t.bbox(),
+                bbox: t.shown_bbox(),
                 score: t.score,
                 class_id: t.class_id,
                 state: t.state,
@@ -574,5 +581,47 @@ mod tests {
         let out = tr.step(&FrameInput { frame: 1, detections: &bad, image: None, image_size: None });
         assert_eq!(out.rejected, 3);
         assert_eq!(tr.tracks().len(), 1);
+    }
+
+    /// A target walking 2 px a frame whose detection jumps 6 px ahead at frame 8.
+    fn walk(f: u64) -> Detection {
+        det(10.0 + 2.0 * f as f64 + if f == 8 { 6.0 } else { 0.0 }, 50.0)
+    }
+
+    #[test]
+    fn a_matched_box_is_reported_smoothed_towards_the_motion_model() {
+        for smoothing in [0.0, 0.3] {
+            let p = Params { report_smoothing: smoothing, ..Params::for_variant(Variant::Simple) };
+            let mut tr = Tracker::new(p, 1).unwrap();
+            for f in 1..=8u64 {
+                let d = [walk(f)];
+                let out = tr.step(&FrameInput { frame: f, detections: &d, image: None, image_size: None });
+                if f == 8 {
+                    let shown = out.tracks[0].bbox;
+                    // The state is the detection (eq. 22); the report lies between it and the
+                    // prediction (26 px), `smoothing` of the way.
+                    assert_eq!(tr.tracks()[0].bbox(), d[0].bbox);
+                    let predicted = 10.0 + 2.0 * 7.0 + 2.0;
+                    let want = d[0].bbox.u + smoothing * (predicted + 10.0 - d[0].bbox.u);
+                    assert!((shown.u - want).abs() < 1e-6, "smoothing {smoothing}: {} vs {want}", shown.u);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn weak_tracks_are_reported_only_within_the_innovation_gate() {
+        let lists = |f: u64| if f <= 10 { vec![det(10.0 + 2.0 * f as f64, 50.0)] } else { vec![] };
+        for (gate, reported) in [(1.0, true), (0.0, false)] {
+            let p = Params { report_innovation: gate, ..Params::for_variant(Variant::Simple) };
+            let mut tr = Tracker::new(p, 1).unwrap();
+            let mut out = StepOutput::default();
+            for f in 1..=11u64 {
+                out = tr.step(&FrameInput { frame: f, detections: &lists(f), image: None, image_size: None });
+            }
+            assert!(tr.tracks()[0].innovation > 0.0);
+            assert_eq!(tr.tracks()[0].state, TrackState::Weak);
+            assert_eq!(!out.tracks.is_empty(), reported, "gate {gate}");
+        }
     }
 }

@@ -76,10 +76,10 @@ fn accuracy_on_sim_barn_with_frames() {
     assert!(m.idf1 >= BARN_IDF1 - 3.0, "IDF1 {}", m.idf1);
 }
 
-const CROWD_HOTA: f64 = 81.2;
+const CROWD_HOTA: f64 = 83.5;
 const CROWD_IDF1: f64 = 94.7;
-const BARN_HOTA: f64 = 84.0;
-const BARN_IDF1: f64 = 98.3;
+const BARN_HOTA: f64 = 86.6;
+const BARN_IDF1: f64 = 98.2;
 
 #[test]
 fn evaluator_matches_trackeval_on_fixtures() {
