@@ -193,11 +193,12 @@ pub struct Params {
     /// the motion cost at its matches, in [0, 1]) is at most this. A track whose detections
     /// kept jumping around its motion model (partial or merged boxes in tight groups) has an
     /// extrapolated box that is often wrong: on TUD two in three reported weak boxes were false
-    /// positives, against one in sixteen on MOT17; 0.02 drops 59 of TUD's 171 false weak boxes
-    /// and 26 of its 86 right ones, and almost nothing on MOT17 or the sim scenes, whose weak
-    /// boxes are 96-99 % right at innovations up to 0.02. A lower gate gains a little more on
-    /// TUD but costs the sims 11-13 HOTA (0.0075). 1 reports every weak track up to
-    /// `report_weak_frames` (bench/README.md).
+    /// positives, against one in sixteen on MOT17. But jitter alone does not make a weak box
+    /// wrong: on the sim scenes and on MOT17 ground truth degraded with 5 % jitter the weak
+    /// boxes of jittery tracks are right, and gates of 0.0075 / 0.02 / 0.025 cost those data
+    /// 11-13 / 0-1.8 / 0-0.25 HOTA. 0.03 is the lowest gate that costs nothing measurable on
+    /// any of them and still gains on TUD (16 seeds: Campus +1.3, Stadtmitte +0.3). 1 reports
+    /// every weak track up to `report_weak_frames` (bench/README.md).
     pub report_innovation: f64,
     /// Output policy: the box reported for a matched track is the detection moved this share
     /// of the way towards the motion model's prediction (a fixed-gain filter, once the track
@@ -279,7 +280,7 @@ impl Params {
             border_margin: 0.1,
             border_age_step: 2,
             report_weak_frames: 5,
-            report_innovation: 0.02,
+            report_innovation: 0.03,
             report_smoothing: 0.3,
             nei_expand: 2.0,
             sigma_s: 0.005,
