@@ -384,9 +384,12 @@ fn serve_pipelined<'a>(
     mut publish: publish::Publish,
     books: &Mutex<Books>,
 ) -> Result<()> {
-    use crossbeam::channel::{unbounded, RecvTimeoutError, TryRecvError};
-    let (to_track, inputs) = unbounded::<ingest::Input<'a>>();
-    let (to_publish, tracked) = unbounded::<stage::Tracked>();
+    use crossbeam::channel::{bounded, RecvTimeoutError, TryRecvError};
+    // Bounded like the detections subscriber's buffer: a tracking stage that falls behind
+    // holds the ingest thread back, and the lists then wait (or overflow, counted as frame
+    // gaps) in iceoryx2 instead of piling up in memory here.
+    let (to_track, inputs) = bounded::<ingest::Input<'a>>(wire::DETECTION_BUFFER);
+    let (to_publish, tracked) = bounded::<stage::Tracked>(wire::DETECTION_BUFFER);
     std::thread::scope(|s| {
         std::thread::Builder::new()
             .name(format!("{}-track", cfg.camera))
