@@ -291,19 +291,20 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     };
 
     let borrowed = AtomicUsize::new(0);
-    let mut ingest = ingest::Ingest::new(&cfg.camera, cfg.max_detections, det_sub, frame_sub, &borrowed);
-    let stage = stage::TrackStage::new(cfg)?;
-    let publish = publish::Publish::new(track_pub, track_notifier);
+    let stages = Stages {
+        ingest: ingest::Ingest::new(&cfg.camera, cfg.max_detections, det_sub, frame_sub, &borrowed),
+        track: stage::TrackStage::new(cfg)?,
+        publish: publish::Publish::new(track_pub, track_notifier),
+    };
     let books = Mutex::new(Books::new(cleaned.cleanups));
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), pipeline = cfg.pipeline, "gentrackd serving");
 
     if cfg.pipeline {
-        serve_pipelined(cfg, shutdown, &wake, &house, &mut ingest, stage, publish, &books)?;
+        serve_pipelined(cfg, shutdown, &wake, &house, stages, &books)?;
     } else {
-        serve_inline(cfg, shutdown, &wake, &house, &mut ingest, stage, publish, &books)?;
+        serve_inline(cfg, shutdown, &wake, &house, stages, &books)?;
     }
     house.publish_stats(&books);
-    drop(ingest);
     let (sum, e2e) = books.into_inner().expect("books").finish();
     if let Some(path) = &cfg.histogram_log {
         write_histogram_log(path, &e2e).with_context(|| format!("{}: cannot write histogram log", path.display()))?;
@@ -312,18 +313,23 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     Ok(sum)
 }
 
+/// A camera's three stages.
+struct Stages<'a> {
+    ingest: ingest::Ingest<'a>,
+    track: stage::TrackStage<'a>,
+    publish: publish::Publish,
+}
+
 /// Every stage on the calling thread, one after the other.
-#[allow(clippy::too_many_arguments)]
-fn serve_inline<'a>(
-    cfg: &'a DaemonConfig,
+fn serve_inline(
+    cfg: &DaemonConfig,
     shutdown: &AtomicBool,
     wake: &Wake<'_, '_>,
     house: &Housekeeping<'_>,
-    ingest: &mut ingest::Ingest<'a>,
-    mut stage: stage::TrackStage<'a>,
-    mut publish: publish::Publish,
+    stages: Stages<'_>,
     books: &Mutex<Books>,
 ) -> Result<()> {
+    let Stages { mut ingest, track: mut stage, mut publish } = stages;
     let mut tick_due = false;
     loop {
         let stop = shutdown.load(Ordering::Relaxed);
@@ -333,7 +339,7 @@ fn serve_inline<'a>(
         }
         // Housekeeping once a second, after the lists at hand are out: it must not delay them.
         if std::mem::take(&mut tick_due) {
-            house.run(ingest, books);
+            house.run(&mut ingest, books);
         }
         if stop {
             return Ok(());
@@ -373,18 +379,16 @@ fn serve_inline<'a>(
 /// Each stage on its own thread, joined by crossbeam channels: ingest (the calling thread) ->
 /// tracking (pairing, the stage run ahead, the step, PSO fanned out over `threads`) ->
 /// publish. Lists of one camera stay in order; the tracks are the same as inline.
-#[allow(clippy::too_many_arguments)]
 fn serve_pipelined<'a>(
-    cfg: &'a DaemonConfig,
+    cfg: &DaemonConfig,
     shutdown: &AtomicBool,
     wake: &Wake<'_, '_>,
     house: &Housekeeping<'_>,
-    ingest: &mut ingest::Ingest<'a>,
-    mut stage: stage::TrackStage<'a>,
-    mut publish: publish::Publish,
+    stages: Stages<'a>,
     books: &Mutex<Books>,
 ) -> Result<()> {
     use crossbeam::channel::{bounded, RecvTimeoutError, TryRecvError};
+    let Stages { mut ingest, track: mut stage, mut publish } = stages;
     // Bounded like the detections subscriber's buffer: a tracking stage that falls behind
     // holds the ingest thread back, and the lists then wait (or overflow, counted as frame
     // gaps) in iceoryx2 instead of piling up in memory here.
@@ -436,7 +440,7 @@ fn serve_pipelined<'a>(
         let mut tick_due = false;
         let r = loop {
             if std::mem::take(&mut tick_due) {
-                house.run(ingest, books);
+                house.run(&mut ingest, books);
             }
             if shutdown.load(Ordering::Relaxed) {
                 break Ok(());
