@@ -157,7 +157,6 @@ const EPOLL_GRAIN: Duration = Duration::from_millis(1);
 #[derive(Default)]
 struct Woke {
     tick: bool,
-    terminate: bool,
 }
 
 /// The camera's WaitSet and what is attached to it: the two input listeners and the stats tick.
@@ -169,8 +168,9 @@ struct Wake<'w, 'a> {
 }
 
 impl Wake<'_, '_> {
-    /// Sleeps until an input or the tick arrives, or `timeout`; drains the input events.
-    fn wait(&self, timeout: Duration) -> Result<Woke> {
+    /// Sleeps until an input or the tick arrives, or `timeout`; drains the input events. On
+    /// SIGINT / SIGTERM sets `shutdown`.
+    fn wait(&self, timeout: Duration, shutdown: &AtomicBool) -> Result<Woke> {
         let mut woke = Woke::default();
         let r = self
             .waitset
@@ -188,7 +188,10 @@ impl Wake<'_, '_> {
                 timeout,
             )
             .context("waitset")?;
-        woke.terminate = matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt);
+        if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            tracing::info!("termination requested");
+            shutdown.store(true, Ordering::Relaxed);
+        }
         Ok(woke)
     }
 
@@ -357,7 +360,7 @@ fn serve_inline(
             let until = at.saturating_duration_since(now);
             timeout = if until > EPOLL_GRAIN { timeout.min(until - EPOLL_GRAIN) } else { Duration::ZERO };
         }
-        let woke = wake.wait(timeout)?;
+        let woke = wake.wait(timeout, shutdown)?;
         tick_due |= woke.tick;
         if let Some(at) = spin_from {
             if Instant::now() + EPOLL_GRAIN >= at {
@@ -369,10 +372,6 @@ fn serve_inline(
             }
         }
         ingest.receive(books, &mut |i| stage.accept(i, books));
-        if woke.terminate {
-            tracing::info!("termination requested");
-            shutdown.store(true, Ordering::Relaxed);
-        }
     }
 }
 
@@ -387,7 +386,7 @@ fn serve_pipelined<'a>(
     stages: Stages<'a>,
     books: &Mutex<Books>,
 ) -> Result<()> {
-    use crossbeam::channel::{bounded, RecvTimeoutError, TryRecvError};
+    use crossbeam::channel::{bounded, RecvTimeoutError};
     let Stages { mut ingest, track: mut stage, mut publish } = stages;
     // Bounded like the detections subscriber's buffer: a tracking stage that falls behind
     // holds the ingest thread back, and the lists then wait (or overflow, counted as frame
@@ -406,25 +405,18 @@ fn serve_pipelined<'a>(
                     if !open {
                         return;
                     }
-                    // Take what is queued before running ahead: a list may be waiting.
-                    match inputs.try_recv() {
-                        Ok(i) => {
-                            stage.accept(i, books);
-                            continue;
-                        }
-                        Err(TryRecvError::Disconnected) => open = false,
-                        Err(TryRecvError::Empty) => {
-                            stage.run_ahead(books);
-                            let r = match stage.wait_left() {
-                                Some(left) => inputs.recv_timeout(left),
-                                None => inputs.recv().map_err(|_| RecvTimeoutError::Disconnected),
-                            };
-                            match r {
-                                Ok(i) => stage.accept(i, books),
-                                Err(RecvTimeoutError::Timeout) => {}
-                                Err(RecvTimeoutError::Disconnected) => open = false,
-                            }
-                        }
+                    // Run ahead only when nothing is queued: a list may be waiting.
+                    if inputs.is_empty() {
+                        stage.run_ahead(books);
+                    }
+                    let r = match stage.wait_left() {
+                        Some(left) => inputs.recv_timeout(left),
+                        None => inputs.recv().map_err(|_| RecvTimeoutError::Disconnected),
+                    };
+                    match r {
+                        Ok(i) => stage.accept(i, books),
+                        Err(RecvTimeoutError::Timeout) => {}
+                        Err(RecvTimeoutError::Disconnected) => open = false,
                     }
                 }
             })
@@ -445,7 +437,7 @@ fn serve_pipelined<'a>(
             if shutdown.load(Ordering::Relaxed) {
                 break Ok(());
             }
-            let woke = match wake.wait(Duration::from_millis(200)) {
+            let woke = match wake.wait(Duration::from_millis(200), shutdown) {
                 Ok(w) => w,
                 Err(e) => break Err(e),
             };
@@ -453,10 +445,6 @@ fn serve_pipelined<'a>(
             ingest.receive(books, &mut |i| {
                 let _ = to_track.send(i);
             });
-            if woke.terminate {
-                tracing::info!("termination requested");
-                shutdown.store(true, Ordering::Relaxed);
-            }
         };
         // Closing the channel lets the tracking thread finish the lists in flight, then the
         // publish thread; the scope joins both.
