@@ -37,9 +37,16 @@ pub fn social(x: &State, v: &State, neighbours: &[Neighbour], eps_nei: f64, vs_m
     let n = neighbours.len() as f64;
     let r = (2.0 * eps_nei).max(1e-9);
     let vm = vs_max.max(1e-9);
-    let (mut fp, mut fv) = (0.0, 0.0);
+    let mut fp = 0.0;
     for nb in neighbours {
         fp += (x - nb.x).norm().min(r) / r;
+    }
+    if xi_p >= 1.0 {
+        // The velocity share is off (the default): skip its sums.
+        return fp / n;
+    }
+    let mut fv = 0.0;
+    for nb in neighbours {
         fv += (v - nb.v).norm().min(vm) / vm;
     }
     xi_p * fp / n + (1.0 - xi_p) * fv / n
@@ -55,6 +62,17 @@ mod tests {
         assert!((motion(&a, &a) - 1.0).abs() < 1e-12);
         let far = Bbox::from_tlwh(1000.0, 0.0, 10.0, 20.0);
         assert_eq!(motion(&a, &far), 0.0);
+    }
+
+    #[test]
+    fn social_without_velocity_share_ignores_velocity() {
+        let nb = [Neighbour { x: State::new(0.0, 0.0, 10.0, 20.0), v: State::new(2.0, 0.0, 0.0, 0.0) }];
+        let x = State::new(5.0, 0.0, 10.0, 20.0);
+        let same = social(&x, &State::new(2.0, 0.0, 0.0, 0.0), &nb, 22.0, 5.0, 1.0);
+        let other = social(&x, &State::new(-3.0, 1.0, 0.0, 0.0), &nb, 22.0, 5.0, 1.0);
+        assert_eq!(same, other);
+        assert!((same - 5.0 / 44.0).abs() < 1e-12, "{same}");
+        assert!(social(&x, &State::new(-3.0, 1.0, 0.0, 0.0), &nb, 22.0, 5.0, 0.5) > same);
     }
 
     #[test]

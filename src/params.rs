@@ -161,7 +161,12 @@ pub struct Params {
     pub sigma_p: f64,
     /// sigma_i: weight of social fitness (Super only; Strengthen renormalises sigma_h + sigma_p).
     pub sigma_i: f64,
-    /// xi_p: position share of social fitness (eq. 29); xi_V = 1 - xi_p.
+    /// xi_p: position share of social fitness (eq. 29); xi_V = 1 - xi_p. The velocity share
+    /// rewards a particle for moving unlike its neighbours, which people walking together and
+    /// a herd do not: the more of it, the worse Super tracks weak, noisy detections (sims and
+    /// degraded MOT17, 8 seeds, mean HOTA: xi_p 0.5 71.67, 0.8 72.82, 0.9 73.11, 0.95 73.15,
+    /// 1 73.25; 0 and 0.25 far lower), with MOT17 level. So the velocity term is off; a value
+    /// below 1 turns it back on (bench/README.md).
     pub xi_p: f64,
     /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
     /// similarity of non-negative HoG vectors is high even between unrelated textures, so 0.8
@@ -271,7 +276,7 @@ impl Params {
             sigma_h: 0.6,
             sigma_p: 0.2,
             sigma_i: 0.2,
-            xi_p: 0.5,
+            xi_p: 1.0,
             rho_re: 0.9,
             max_age: 60,
             young_hits: 3,

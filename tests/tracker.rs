@@ -76,9 +76,9 @@ fn accuracy_on_sim_barn_with_frames() {
     assert!(m.idf1 >= BARN_IDF1 - 3.0, "IDF1 {}", m.idf1);
 }
 
-const CROWD_HOTA: f64 = 83.5;
-const CROWD_IDF1: f64 = 94.7;
-const BARN_HOTA: f64 = 86.6;
+const CROWD_HOTA: f64 = 84.5;
+const CROWD_IDF1: f64 = 95.7;
+const BARN_HOTA: f64 = 86.7;
 const BARN_IDF1: f64 = 98.2;
 
 #[test]
