@@ -174,6 +174,16 @@ pub struct Params {
     /// 0.9 asks for f_s of about 0.8. A weak track's state follows the swarm's best only above
     /// it (see `Track::weak_swarm`).
     pub rho_re: f64,
+    /// How far a recovered weak track's state moves towards the swarm's global best: eq. 24's
+    /// X^w = X_pred + follow_best * f_g^h (X_g - X_pred), taken only when f_g^h passes
+    /// `rho_re`. 1 is the paper's rule; 0 keeps the state on the motion model's mean, and
+    /// appearance then acts through the refined particles of the association and through
+    /// recovery (age and penalty fall while it vouches). The best is the maximum of a few
+    /// dozen noisy evaluations, so following it walks a hidden target's track onto a similar
+    /// neighbour: with frames, over 12 rendered 300-frame scenes and 4 of 600 frames (tracker
+    /// seeds 0-3), Super 82.08 / 81.74 HOTA at 1, 82.16 / 82.39 at 0.5, 82.64 / 83.23 at
+    /// 0.25, 82.66 / 83.33 at 0 (Strengthen alike). No effect without frames.
+    pub follow_best: f64,
     /// Maximum age (partial_max): a weak track expires when its age reaches this (eq. 26).
     /// 60 frames (2 s at 30 fps) carries pedestrians through MOT17 occlusions; 30 lost ids
     /// that came back, 90 added false continuations.
@@ -278,6 +288,7 @@ impl Params {
             sigma_i: 0.2,
             xi_p: 1.0,
             rho_re: 0.9,
+            follow_best: 0.0,
             max_age: 60,
             young_hits: 3,
             young_max_age: 3,
@@ -326,6 +337,7 @@ impl Params {
             ("sigma_i", self.sigma_i),
             ("xi_p", self.xi_p),
             ("rho_re", self.rho_re),
+            ("follow_best", self.follow_best),
             ("sigma_s", self.sigma_s),
             ("size_velocity", self.size_velocity),
             ("report_innovation", self.report_innovation),
@@ -437,6 +449,7 @@ impl Params {
         "sigma_i",
         "xi_p",
         "rho_re",
+        "follow_best",
         "max_age",
         "young_hits",
         "young_max_age",
@@ -498,6 +511,7 @@ impl Params {
             "sigma_i" => self.sigma_i = num()?,
             "xi_p" => self.xi_p = num()?,
             "rho_re" => self.rho_re = num()?,
+            "follow_best" => self.follow_best = num()?,
             "max_age" => self.max_age = whole()?,
             "young_hits" => self.young_hits = whole()?,
             "young_max_age" => self.young_max_age = whole()?,

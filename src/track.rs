@@ -151,16 +151,17 @@ impl Track {
         self.recovered = false;
     }
 
-    /// Strengthen's and Super's weak update (eqs. 24, 25): the state follows the swarm's global
-    /// best, trusted by its history fitness: X^w = X_pred + f_g^h (X_g - X_pred), where X_pred is
-    /// the motion model's mean. Penalty and age move by sign(rho_re - f_g^h), with
-    /// Delta_pen = rho_max (2 - f_g^h) / partial_max. The state follows the best only when the
-    /// best passes rho_re, that is when appearance vouches for the target; otherwise it stays
-    /// on the motion model's mean. The best is the maximum of a few dozen noisy evaluations,
-    /// and f_g^h, whose motion term is near 1 for any particle, trusted it at 0.5 or more even
-    /// where the target was hidden: on the rendered sims that random walk cost 0.8-0.9 HOTA
-    /// (bench/README.md). Without appearance evidence (no frame or no template) the fitness
-    /// says nothing about the target at all, and the track ages as if unrecovered.
+    /// Strengthen's and Super's weak update (eqs. 24, 25): the state moves towards the swarm's
+    /// global best, trusted by its history fitness: X^w = X_pred + k f_g^h (X_g - X_pred), where
+    /// X_pred is the motion model's mean and k is `Params::follow_best` (1 in the paper, 0 by
+    /// default: the state stays on the mean). Penalty and age move by sign(rho_re - f_g^h),
+    /// with Delta_pen = rho_max (2 - f_g^h) / partial_max. The state moves only when the best
+    /// passes rho_re, that is when appearance vouches for the target. The best is the maximum
+    /// of a few dozen noisy evaluations, and f_g^h, whose motion term is near 1 for any
+    /// particle, trusted it at 0.5 or more even where the target was hidden: on the rendered
+    /// sims following it cost 0.6-1.6 HOTA (bench/README.md). Without appearance evidence (no
+    /// frame or no template) the fitness says nothing about the target at all, and the track
+    /// ages as if unrecovered.
     pub fn weak_swarm(&mut self, gbest: &State, fh: f64, evidence: bool, p: &Params) {
         let s: i32 = if !evidence || fh < p.rho_re {
             1
@@ -171,7 +172,7 @@ impl Track {
         };
         // Follow the best only when it vouches for the target (s < 0, recovered).
         let pred = predict(&self.x, &self.v, p);
-        let trust = if s < 0 { fh.clamp(0.0, 1.0) } else { 0.0 };
+        let trust = if s < 0 { p.follow_best * fh.clamp(0.0, 1.0) } else { 0.0 };
         self.x = pred + (gbest - pred) * trust;
         self.x[2] = self.x[2].max(1.0);
         self.x[3] = self.x[3].max(1.0);
@@ -246,7 +247,7 @@ mod tests {
 
     #[test]
     fn the_state_follows_the_swarm_only_when_appearance_vouches() {
-        let p = Params::default();
+        let p = Params { follow_best: 1.0, ..Params::default() };
         let start = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
         let g = start.x + State::new(3.0, 0.0, 0.0, 0.0);
         let mut doubtful = start.clone();
@@ -258,6 +259,10 @@ mod tests {
         let mut blind = start.clone();
         blind.weak_swarm(&g, 0.95, false, &p);
         assert_eq!(blind.x, start.x, "without evidence the best is noise");
+        let mut kept = start.clone();
+        kept.weak_swarm(&g, 0.95, true, &Params::default());
+        assert_eq!(kept.x, start.x, "by default the state stays on the prediction");
+        assert!(kept.recovered && kept.age == 0, "but recovery still keeps the track young");
     }
 
     #[test]

@@ -78,7 +78,7 @@ fn accuracy_on_sim_barn_with_frames() {
 
 const CROWD_HOTA: f64 = 84.5;
 const CROWD_IDF1: f64 = 95.7;
-const BARN_HOTA: f64 = 86.7;
+const BARN_HOTA: f64 = 87.0;
 const BARN_IDF1: f64 = 98.2;
 
 #[test]
