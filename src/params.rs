@@ -171,8 +171,8 @@ pub struct Params {
     /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
     /// similarity of non-negative HoG vectors is high even between unrelated textures, so 0.8
     /// kept weak tracks alive on background (hundreds of false positives on the sim scenes);
-    /// 0.9 asks for f_s of about 0.8. A weak track's state follows the swarm's best only above
-    /// it (see `Track::weak_swarm`).
+    /// 0.9 asks for f_s of about 0.8. Only above it does a weak track recover (and, with
+    /// `follow_best` above 0, move towards the swarm's best; see `Track::weak_swarm`).
     pub rho_re: f64,
     /// How far a recovered weak track's state moves towards the swarm's global best: eq. 24's
     /// X^w = X_pred + follow_best * f_g^h (X_g - X_pred), taken only when f_g^h passes

@@ -170,7 +170,7 @@ impl Track {
         } else {
             0
         };
-        // Follow the best only when it vouches for the target (s < 0, recovered).
+        // Move towards the best (by `follow_best`) only when it vouches for the target (s < 0).
         let pred = predict(&self.x, &self.v, p);
         let trust = if s < 0 { p.follow_best * fh.clamp(0.0, 1.0) } else { 0.0 };
         self.x = pred + (gbest - pred) * trust;
