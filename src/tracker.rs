@@ -41,8 +41,9 @@ pub struct TrackOutput {
     /// Stable id, from 1.
     pub id: u64,
     /// Reported box: for strong tracks the matched detection, moved `report_smoothing` of the
-    /// way towards the motion model's prediction; for weak ones the swarm's (or motion's)
-    /// estimate.
+    /// way towards the motion model's prediction; for weak ones the motion model's estimate
+    /// (moved towards the swarm's best only with `Params::follow_best` above 0, and by the
+    /// neighbours in Super).
     pub bbox: Bbox,
     /// Confidence of the last matched detection.
     pub score: f64,
