@@ -124,6 +124,16 @@ pub struct Params {
     /// Share of the measured size velocity (dw, dh) that is kept. Partly occluded detections
     /// shrink and grow from frame to frame, so extrapolating size over a gap mostly adds error.
     pub size_velocity: f64,
+    /// Share of the previous size (w, h) a matched track keeps, once it has two earlier
+    /// matches: its size is a running mean of the detections' sizes, not the last one (eq. 22
+    /// takes the whole detection, 0 here). Detectors' box sizes jitter far more from frame to
+    /// frame than people or cows change size, and a partial or merged box then becomes the
+    /// shape every particle is drawn around. Position and velocity still follow the detection.
+    /// 0.5, over 0 (bench/README.md): weak detections (7 sets, 4 seeds) 73.26 -> 74.53 HOTA,
+    /// rendered scenes with frames Super +1.1 / +0.8, TUD-Stadtmitte +2.8, MOT17 -0.1 (its
+    /// moving-camera MOT17-05 -0.5, whose sizes do change fast), TUD-Campus -2.1 (one
+    /// crossing of two people inside one box); 0.6 and up cost MOT17 more.
+    pub size_smoothing: f64,
     /// lambda_p: weight of the particle motion cost in eq. 21.
     pub lambda_p: f64,
     /// lambda_d: weight of the detection confidence in eq. 21.
@@ -217,8 +227,8 @@ pub struct Params {
     pub report_innovation: f64,
     /// Output policy: the box reported for a matched track is the detection moved this share
     /// of the way towards the motion model's prediction (a fixed-gain filter, once the track
-    /// has two earlier matches), which evens out detection jitter; the state stays the
-    /// detection (eq. 22). 0 reports the detection. 0.3: sim scenes +2.3 HOTA, TUD +0.5, MOT17
+    /// has two earlier matches), which evens out detection jitter; the state's position stays
+    /// the detection's (eq. 22). 0 reports the detection. 0.3: sim scenes +2.3 HOTA, TUD +0.5, MOT17
     /// level; 0.4 and up cost MOT17-05 (a moving camera at 14 fps) more than they gain.
     pub report_smoothing: f64,
     /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
@@ -273,6 +283,7 @@ impl Params {
             v_max: 0.25,
             velocity_window: 10,
             size_velocity: 0.0,
+            size_smoothing: 0.5,
             lambda_p: 0.6,
             lambda_d: 0.2,
             lambda_h: 0.2,
@@ -340,6 +351,7 @@ impl Params {
             ("follow_best", self.follow_best),
             ("sigma_s", self.sigma_s),
             ("size_velocity", self.size_velocity),
+            ("size_smoothing", self.size_smoothing),
             ("report_innovation", self.report_innovation),
         ];
         for (f, v) in unit {
@@ -434,6 +446,7 @@ impl Params {
         "v_max",
         "velocity_window",
         "size_velocity",
+        "size_smoothing",
         "lambda_p",
         "lambda_d",
         "lambda_h",
@@ -496,6 +509,7 @@ impl Params {
             "v_max" => self.v_max = num()?,
             "velocity_window" => self.velocity_window = whole()? as usize,
             "size_velocity" => self.size_velocity = num()?,
+            "size_smoothing" => self.size_smoothing = num()?,
             "lambda_p" => self.lambda_p = num()?,
             "lambda_d" => self.lambda_d = num()?,
             "lambda_h" => self.lambda_h = num()?,

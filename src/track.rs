@@ -113,7 +113,8 @@ impl Track {
         Bbox::from_state(self.shown.as_ref().unwrap_or(&self.x))
     }
 
-    /// A match (eq. 22): the state becomes the detection, penalty and age reset. The measured
+    /// A match (eq. 22): the state becomes the detection (its size is then smoothed by the
+    /// caller, see [`Track::smooth_size`]), penalty and age reset. The measured
     /// velocity is the displacement since the last match per frame, smoothed with the previous
     /// velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
     pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
@@ -138,6 +139,12 @@ impl Track {
         self.class_id = class_id;
         self.score = score;
         self.recovered = false;
+    }
+
+    /// Moves the size `keep` of the way back to `before`'s (see `Params::size_smoothing`).
+    pub fn smooth_size(&mut self, before: &State, keep: f64) {
+        self.x[2] += keep * (before[2] - self.x[2]);
+        self.x[3] += keep * (before[3] - self.x[3]);
     }
 
     /// Simple's weak update (eq. 23): move by the own velocity; penalty grows by
@@ -243,6 +250,18 @@ mod tests {
         }
         t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
         assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
+    }
+
+    #[test]
+    fn a_smoothed_size_keeps_its_share_of_the_old_one() {
+        let p = Params::default();
+        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        let before = t.x;
+        t.strong(&Bbox::from_tlwh(4.0, 0.0, 20.0, 40.0), 0.9, 1, &p);
+        let centre = (t.x[0], t.x[1]);
+        t.smooth_size(&before, 0.25);
+        assert_eq!((t.x[0], t.x[1]), centre, "the position stays the detection's");
+        assert!((t.x[2] - 17.5).abs() < 1e-12 && (t.x[3] - 35.0).abs() < 1e-12, "{:?}", t.x);
     }
 
     #[test]

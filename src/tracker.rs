@@ -40,8 +40,9 @@ pub struct FrameInput<'a> {
 pub struct TrackOutput {
     /// Stable id, from 1.
     pub id: u64,
-    /// Reported box: for strong tracks the matched detection, moved `report_smoothing` of the
-    /// way towards the motion model's prediction; for weak ones the motion model's estimate
+    /// Reported box: for strong tracks the matched detection with the track's running-mean size
+    /// (`Params::size_smoothing`), moved `report_smoothing` of the way towards the motion
+    /// model's prediction; for weak ones the motion model's estimate
     /// (moved towards the swarm's best only with `Params::follow_best` above 0, and by the
     /// neighbours in Super).
     pub bbox: Bbox,
@@ -290,6 +291,9 @@ impl Tracker {
                     let d = &dets[di];
                     t.observe_innovation(motion);
                     t.strong(&d.bbox, d.score, d.class_id, &p);
+                    if t.hits > 2 {
+                        t.smooth_size(&previous[i], p.size_smoothing);
+                    }
                     if p.report_smoothing > 0.0 && t.hits > 2 {
                         t.shown = Some(t.x + (predicted[i] - t.x) * p.report_smoothing);
                     }

@@ -45,8 +45,10 @@ fn same_seed_same_tracks_for_any_thread_count() {
         assert_eq!(one, run(&seq, v, 9, 2, false), "{v:?} 2 threads");
         assert_eq!(one, run(&seq, v, 9, 4, false), "{v:?} 4 threads");
     }
-    let other = run(&seq, Variant::Super, 10, 1, false);
-    assert_ne!(run(&seq, Variant::Super, 9, 1, false), other, "the seed must matter");
+    // The seed must matter. Two seeds can give the same tracks on a short scene where no gate
+    // decision depends on the particles, so several are tried.
+    let nine = run(&seq, Variant::Super, 9, 1, false);
+    assert!((10..16).any(|s| run(&seq, Variant::Super, s, 1, false) != nine), "the seed must matter");
 }
 
 #[test]
@@ -76,9 +78,9 @@ fn accuracy_on_sim_barn_with_frames() {
     assert!(m.idf1 >= BARN_IDF1 - 3.0, "IDF1 {}", m.idf1);
 }
 
-const CROWD_HOTA: f64 = 84.5;
-const CROWD_IDF1: f64 = 95.7;
-const BARN_HOTA: f64 = 87.0;
+const CROWD_HOTA: f64 = 86.4;
+const CROWD_IDF1: f64 = 97.4;
+const BARN_HOTA: f64 = 87.7;
 const BARN_IDF1: f64 = 98.2;
 
 #[test]
