@@ -4,7 +4,8 @@
    reference/*.tsv within 0.05 points (HOTA, DetA, AssA, MOTA, IDF1, ATA) and exactly on counts.
 2. Super on the public detections meets the accuracy bars: MOT17-04 HOTA >= 58 and IDF1 >= 66,
    and on each MOT17 sequence beats the best online peer's HOTA and IDF1 from
-   metrics_mot17_visible.tsv. TUD results are printed; see bench/README.md for their status.
+   metrics_mot17_visible.tsv, and on TUD-Stadtmitte the best peer of metrics_tud.tsv (TUD-Campus,
+   known to be below, is printed; see bench/README.md).
 Exit status 1 on any failure."""
 import csv, json, os, subprocess, sys
 
@@ -72,11 +73,22 @@ for seq in ['MOT17-02', 'MOT17-04', 'MOT17-05', 'MOT17-09']:
     print(f"super {seq}: HOTA {m['HOTA']:.2f} IDF1 {m['IDF1']:.2f} (best peer {ph:.2f} / {pi:.2f}) {'ok' if ok else 'BELOW'}")
     if not ok:
         fail.append(f'super {seq} below the bar')
+# TUD: the same bar against the peers of metrics_tud.tsv. TUD-Campus is known to be below it
+# (bench/README.md), so it is reported but does not fail; a bar once met must stay met.
+KNOWN_BELOW = {'TUD-Campus'}
+for r in tsv('metrics_tud.tsv'):
+    p = peers.setdefault(r['seq'], [0, 0])
+    p[0] = max(p[0], 100 * float(r['HOTA'])); p[1] = max(p[1], 100 * float(r['IDF1']))
 for seq in ['TUD-Campus', 'TUD-Stadtmitte']:
     out = os.path.join(tmp, f'gentrack-ci-{seq}.txt')
     subprocess.run([bin_, 'track', '--det', os.path.join(data, 'mot15', seq, 'det.txt'), '--out', out], check=True)
     m = ev(os.path.join(data, 'mot15', seq, 'gt.txt'), out, 'mot15')
-    print(f"super {seq}: HOTA {m['HOTA']:.2f} IDF1 {m['IDF1']:.2f} (informational)")
+    ph, pi = peers[seq]
+    ok = m['HOTA'] > ph and m['IDF1'] > pi
+    note = 'ok' if ok else 'BELOW (known)' if seq in KNOWN_BELOW else 'BELOW'
+    print(f"super {seq}: HOTA {m['HOTA']:.2f} IDF1 {m['IDF1']:.2f} (best peer {ph:.2f} / {pi:.2f}) {note}")
+    if not ok and seq not in KNOWN_BELOW:
+        fail.append(f'super {seq} below the bar')
 if fail:
     print('\n'.join(['FAIL: ' + f for f in fail]))
     sys.exit(1)
