@@ -113,10 +113,10 @@ impl Track {
         Bbox::from_state(self.shown.as_ref().unwrap_or(&self.x))
     }
 
-    /// A match (eq. 22): the state becomes the detection (its size is then smoothed by the
-    /// caller, see [`Track::smooth_size`]), penalty and age reset. The measured
-    /// velocity is the displacement since the last match per frame, smoothed with the previous
-    /// velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
+    /// A match (eq. 22): the state becomes the detection, except that once the track has two
+    /// earlier matches it keeps `Params::size_smoothing` of its previous size; penalty and age
+    /// reset. The measured velocity is the displacement since the last match per frame,
+    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
     pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
         let d = det.state();
         while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity_window as u64 {
@@ -129,7 +129,11 @@ impl Track {
         let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
         self.v = clamp(&v, &(axis_scale(det) * p.v_max));
         self.history.push_back((self.steps, d));
+        let keep = if self.hits >= 2 { p.size_smoothing } else { 0.0 };
+        let (w, h) = (self.x[2], self.x[3]);
         self.x = d;
+        self.x[2] += keep * (w - d[2]);
+        self.x[3] += keep * (h - d[3]);
         self.last_det = d;
         self.pen = 0.0;
         self.age = 0;
@@ -139,12 +143,6 @@ impl Track {
         self.class_id = class_id;
         self.score = score;
         self.recovered = false;
-    }
-
-    /// Moves the size `keep` of the way back to `before`'s (see `Params::size_smoothing`).
-    pub fn smooth_size(&mut self, before: &State, keep: f64) {
-        self.x[2] += keep * (before[2] - self.x[2]);
-        self.x[3] += keep * (before[3] - self.x[3]);
     }
 
     /// Simple's weak update (eq. 23): move by the own velocity; penalty grows by
@@ -253,15 +251,17 @@ mod tests {
     }
 
     #[test]
-    fn a_smoothed_size_keeps_its_share_of_the_old_one() {
-        let p = Params::default();
+    fn a_matched_size_keeps_its_share_of_the_old_one_after_two_matches() {
+        let p = Params { size_smoothing: 0.25, ..Params::default() };
         let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
-        let before = t.x;
-        t.strong(&Bbox::from_tlwh(4.0, 0.0, 20.0, 40.0), 0.9, 1, &p);
-        let centre = (t.x[0], t.x[1]);
-        t.smooth_size(&before, 0.25);
-        assert_eq!((t.x[0], t.x[1]), centre, "the position stays the detection's");
+        t.strong(&Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
+        let det = Bbox::from_tlwh(4.0, 0.0, 20.0, 40.0);
+        t.strong(&det, 0.9, 1, &p);
+        assert_eq!((t.x[0], t.x[1]), (det.state()[0], det.state()[1]), "the centre is the detection's");
         assert!((t.x[2] - 17.5).abs() < 1e-12 && (t.x[3] - 35.0).abs() < 1e-12, "{:?}", t.x);
+        let mut young = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        young.strong(&det, 0.9, 1, &p);
+        assert_eq!(young.x, det.state(), "a young track takes the whole detection");
     }
 
     #[test]

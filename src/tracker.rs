@@ -291,9 +291,6 @@ impl Tracker {
                     let d = &dets[di];
                     t.observe_innovation(motion);
                     t.strong(&d.bbox, d.score, d.class_id, &p);
-                    if t.hits > 2 {
-                        t.smooth_size(&previous[i], p.size_smoothing);
-                    }
                     if p.report_smoothing > 0.0 && t.hits > 2 {
                         t.shown = Some(t.x + (predicted[i] - t.x) * p.report_smoothing);
                     }
