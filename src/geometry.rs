@@ -54,14 +54,23 @@ impl Bbox {
             && self.h > 0.0
     }
 
-    /// Intersection over union in [0, 1]; 0 for degenerate boxes.
-    pub fn iou(&self, o: &Bbox) -> f64 {
+    /// Area of the overlap of the two boxes; 0 when they do not overlap.
+    pub fn intersection(&self, o: &Bbox) -> f64 {
         let ix = (self.u + self.w / 2.0).min(o.u + o.w / 2.0) - (self.u - self.w / 2.0).max(o.u - o.w / 2.0);
         let iy = (self.v + self.h / 2.0).min(o.v + o.h / 2.0) - (self.v - self.h / 2.0).max(o.v - o.h / 2.0);
         if ix <= 0.0 || iy <= 0.0 {
+            0.0
+        } else {
+            ix * iy
+        }
+    }
+
+    /// Intersection over union in [0, 1]; 0 for degenerate boxes.
+    pub fn iou(&self, o: &Bbox) -> f64 {
+        let inter = self.intersection(o);
+        if inter <= 0.0 {
             return 0.0;
         }
-        let inter = ix * iy;
         let union = self.w * self.h + o.w * o.h - inter;
         if union <= 0.0 {
             0.0
@@ -96,6 +105,7 @@ mod tests {
         assert_eq!(a.iou(&b), 0.0);
         let c = Bbox::from_tlwh(5.0, 0.0, 10.0, 20.0);
         assert!((a.iou(&c) - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!((a.intersection(&c), a.intersection(&b)), (100.0, 0.0));
     }
 
     #[test]

@@ -160,6 +160,15 @@ pub struct Params {
     pub unmatched_cost: f64,
     /// Minimum detection confidence for a detection to start a new track.
     pub new_track_conf: f64,
+    /// No new track starts from a detection that has at least this share of its area inside
+    /// the box of a bigger confirmed track matched in the same frame: such a box is nearly
+    /// always a second, partial detection of that target (legs, a head, half of a merged
+    /// pair), and a track born on it takes the target's id at the next crossing. 0 turns the
+    /// rule off. 0.7 (bench/README.md): TUD-Campus 16-seed mean HOTA +2.6, MOT17 -0.04, the
+    /// weak-detection sets and the rendered scenes with frames level (within 0.05); lower
+    /// shares gain more on TUD and start costing MOT17-05. An overlap by IoU cannot tell this
+    /// apart: a partial box has a low IoU with the whole one.
+    pub birth_containment: f64,
     /// Detections below this confidence are ignored altogether.
     pub min_conf: f64,
     /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the motion
@@ -292,6 +301,7 @@ impl Params {
             gate_adapt: 0.0,
             unmatched_cost: 1.0,
             new_track_conf: 0.5,
+            birth_containment: 0.7,
             min_conf: 0.0,
             lambda_s: 0.5,
             sigma_h: 0.6,
@@ -341,6 +351,7 @@ impl Params {
             ("lambda_h", self.lambda_h),
             ("motion_gate", self.motion_gate),
             ("new_track_conf", self.new_track_conf),
+            ("birth_containment", self.birth_containment),
             ("min_conf", self.min_conf),
             ("lambda_s", self.lambda_s),
             ("sigma_h", self.sigma_h),
@@ -455,6 +466,7 @@ impl Params {
         "gate_adapt",
         "unmatched_cost",
         "new_track_conf",
+        "birth_containment",
         "min_conf",
         "lambda_s",
         "sigma_h",
@@ -518,6 +530,7 @@ impl Params {
             "gate_adapt" => self.gate_adapt = num()?,
             "unmatched_cost" => self.unmatched_cost = num()?,
             "new_track_conf" => self.new_track_conf = num()?,
+            "birth_containment" => self.birth_containment = num()?,
             "min_conf" => self.min_conf = num()?,
             "lambda_s" => self.lambda_s = num()?,
             "sigma_h" => self.sigma_h = num()?,

@@ -338,9 +338,19 @@ impl Tracker {
         }
         // Expiry (eq. 26) with the dynamic penalty for young tracks.
         self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
-        // New tracks from unmatched confident detections.
+        // New tracks from unmatched confident detections that are not part of a matched target.
+        let matched_boxes: Vec<Bbox> = if p.birth_containment > 0.0 {
+            let confirmed = |t: &&Track| t.state == TrackState::Strong && t.hits >= p.min_hits;
+            self.tracks.iter().filter(confirmed).map(|t| t.bbox()).collect()
+        } else {
+            Vec::new()
+        };
+        let part_of_a_target = |b: &Bbox| {
+            let area = b.w * b.h;
+            matched_boxes.iter().any(|o| o.w * o.h > area && o.intersection(b) >= p.birth_containment * area)
+        };
         for (di, d) in dets.iter().enumerate() {
-            if det_used[di] || d.score < p.new_track_conf {
+            if det_used[di] || d.score < p.new_track_conf || part_of_a_target(&d.bbox) {
                 continue;
             }
             let mut t = Track::new(self.next_uid, &d.bbox, d.score, d.class_id);
@@ -569,6 +579,24 @@ mod tests {
         a.step(&input);
         b.step(&input);
         assert_eq!(a.step(&input).tracks, b.step_prepared(&input, Some(stale), &Sequential).tracks);
+    }
+
+    #[test]
+    fn a_partial_box_inside_a_matched_target_starts_no_track() {
+        for (containment, want) in [(0.7, 1), (0.0, 2)] {
+            let p = Params { birth_containment: containment, ..Params::default() };
+            let mut tr = Tracker::new(p, 1).unwrap();
+            let mut reported = 0;
+            for f in 1..=10u64 {
+                let whole = Detection { bbox: Bbox::from_tlwh(100.0, 100.0, 40.0, 100.0), score: 0.9, class_id: 1 };
+                // From frame 4 a second detection of the target's legs, wholly inside its box.
+                let legs = Detection { bbox: Bbox::from_tlwh(105.0, 150.0, 30.0, 45.0), score: 0.9, class_id: 1 };
+                let dets = if f >= 4 { vec![whole, legs] } else { vec![whole] };
+                let out = tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: None });
+                reported = out.tracks.len();
+            }
+            assert_eq!(reported, want, "birth_containment {containment}");
+        }
     }
 
     #[test]
