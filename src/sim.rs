@@ -234,9 +234,7 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
             let mut covered = 0.0;
             for (j, o) in boxes.iter().enumerate() {
                 if j != i && o.v + o.h / 2.0 > b.v + b.h / 2.0 {
-                    let ix = ((b.u + b.w / 2.0).min(o.u + o.w / 2.0) - (b.u - b.w / 2.0).max(o.u - o.w / 2.0)).max(0.0);
-                    let iy = ((b.v + b.h / 2.0).min(o.v + o.h / 2.0) - (b.v - b.h / 2.0).max(o.v - o.h / 2.0)).max(0.0);
-                    covered += ix * iy / (b.w * b.h);
+                    covered += b.intersection(o) / (b.w * b.h);
                 }
             }
             let inside = (cx1 - cx0) * (cy1 - cy0) / (w * h);
