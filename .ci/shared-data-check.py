@@ -55,36 +55,28 @@ for fn in sorted(os.listdir(os.path.join(ref, 'lif_t'))):
     if r:
         compare(r, os.path.join(ref, 'lif_t', fn), f'Lif_T {seq}')
 
-# 2. Accuracy bars for Super with the default parameters.
+# 2. Accuracy bars for Super with the default parameters: above the best peer on each sequence
+# (MOT17's from metrics_mot17_visible.tsv, TUD's from metrics_tud.tsv), and MOT17-04 >= 58 / 66.
+# TUD-Campus is known to be below its peer (bench/README.md), so it is reported but does not
+# fail; a bar once met must stay met.
+KNOWN_BELOW = {'TUD-Campus'}
 peers = {}
-for r in tsv('metrics_mot17_visible.tsv'):
-    if r['tracker'] != 'Lif_T' and r['seq'] != 'COMBINED_SEQ':
-        p = peers.setdefault(r['seq'], [0, 0])
-        p[0] = max(p[0], 100 * float(r['HOTA'])); p[1] = max(p[1], 100 * float(r['IDF1']))
+for name in ['metrics_mot17_visible.tsv', 'metrics_tud.tsv']:
+    for r in tsv(name):
+        if r['tracker'] != 'Lif_T' and r['seq'] != 'COMBINED_SEQ':
+            p = peers.setdefault(r['seq'], [0, 0])
+            p[0] = max(p[0], 100 * float(r['HOTA'])); p[1] = max(p[1], 100 * float(r['IDF1']))
 tmp = os.environ.get('TMPDIR', '/tmp')
-for seq in ['MOT17-02', 'MOT17-04', 'MOT17-05', 'MOT17-09']:
+sequences = [(s, 'mot17', 'det-frcnn.csv') for s in ['MOT17-02', 'MOT17-04', 'MOT17-05', 'MOT17-09']]
+sequences += [(s, 'mot15', 'det.txt') for s in ['TUD-Campus', 'TUD-Stadtmitte']]
+for seq, bench, det in sequences:
     out = os.path.join(tmp, f'gentrack-ci-{seq}.txt')
-    subprocess.run([bin_, 'track', '--det', os.path.join(data, 'mot17', seq, 'det-frcnn.csv'), '--out', out], check=True)
-    m = ev(os.path.join(data, 'mot17', seq, 'gt.txt'), out, 'mot17')
+    subprocess.run([bin_, 'track', '--det', os.path.join(data, bench, seq, det), '--out', out], check=True)
+    m = ev(os.path.join(data, bench, seq, 'gt.txt'), out, bench)
     ph, pi = peers[seq]
     ok = m['HOTA'] > ph and m['IDF1'] > pi
     if seq == 'MOT17-04':
         ok = ok and m['HOTA'] >= 58 and m['IDF1'] >= 66
-    print(f"super {seq}: HOTA {m['HOTA']:.2f} IDF1 {m['IDF1']:.2f} (best peer {ph:.2f} / {pi:.2f}) {'ok' if ok else 'BELOW'}")
-    if not ok:
-        fail.append(f'super {seq} below the bar')
-# TUD: the same bar against the peers of metrics_tud.tsv. TUD-Campus is known to be below it
-# (bench/README.md), so it is reported but does not fail; a bar once met must stay met.
-KNOWN_BELOW = {'TUD-Campus'}
-for r in tsv('metrics_tud.tsv'):
-    p = peers.setdefault(r['seq'], [0, 0])
-    p[0] = max(p[0], 100 * float(r['HOTA'])); p[1] = max(p[1], 100 * float(r['IDF1']))
-for seq in ['TUD-Campus', 'TUD-Stadtmitte']:
-    out = os.path.join(tmp, f'gentrack-ci-{seq}.txt')
-    subprocess.run([bin_, 'track', '--det', os.path.join(data, 'mot15', seq, 'det.txt'), '--out', out], check=True)
-    m = ev(os.path.join(data, 'mot15', seq, 'gt.txt'), out, 'mot15')
-    ph, pi = peers[seq]
-    ok = m['HOTA'] > ph and m['IDF1'] > pi
     note = 'ok' if ok else 'BELOW (known)' if seq in KNOWN_BELOW else 'BELOW'
     print(f"super {seq}: HOTA {m['HOTA']:.2f} IDF1 {m['IDF1']:.2f} (best peer {ph:.2f} / {pi:.2f}) {note}")
     if not ok and seq not in KNOWN_BELOW:
