@@ -141,7 +141,8 @@ fn frames_reach_pipelined_stages() {
 }
 
 /// Frames and lists over shared memory, every list with its frame, tracks equal to `gentrack
-/// track --frames`.
+/// track --frames`. At 40 fps the frame subscriber's 8-deep queue outlasts a 200 ms stall of
+/// the daemon on a loaded machine; a longer one loses frames, as it would from a camera.
 fn frames_feed_appearance(pipeline: bool) {
     let d = tmpdir(if pipeline { "framesp" } else { "frames" });
     let p = prefix(if pipeline { "frp" } else { "fr" });
@@ -159,7 +160,7 @@ fn frames_feed_appearance(pipeline: bool) {
     let daemon = Daemon::start(cfg);
     let tap = spawn_tap(&p, "barn", &d.join("tap.txt"), n, None);
     let replay = bin()
-        .args(["replay", "--camera", "barn", "--iox-prefix", &p, "--fps", "100", "--wait-taps", "1", "--det"])
+        .args(["replay", "--camera", "barn", "--iox-prefix", &p, "--fps", "40", "--wait-taps", "1", "--det"])
         .arg(d.join("det.txt"))
         .arg("--frames")
         .arg(&d)

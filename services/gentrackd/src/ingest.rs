@@ -27,6 +27,14 @@ pub(crate) struct Held<'a> {
     count: &'a AtomicUsize,
 }
 
+impl<'a> Held<'a> {
+    /// Counts `sample` in the camera's borrowed frames.
+    pub fn new(sample: FrameSample, count: &'a AtomicUsize) -> Self {
+        count.fetch_add(1, Ordering::Relaxed);
+        Held { sample, count }
+    }
+}
+
 impl Drop for Held<'_> {
     fn drop(&mut self) {
         self.count.fetch_sub(1, Ordering::Relaxed);
@@ -166,8 +174,7 @@ impl<'a> Ingest<'a> {
             };
             match validate::frame(f.user_header(), f.payload().len()) {
                 Ok(_) => {
-                    self.borrowed.fetch_add(1, Ordering::Relaxed);
-                    sink(Input::Frame(Held { sample: f, count: self.borrowed }));
+                    sink(Input::Frame(Held::new(f, self.borrowed)));
                 }
                 Err(problem) => {
                     let mut b = books.lock().expect("books");

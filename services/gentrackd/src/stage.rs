@@ -65,9 +65,19 @@ impl<'a> TrackStage<'a> {
             }
             Input::Frame(f) => {
                 self.frames.push_back(f);
+                // Over the buffer, set aside the oldest frame no waiting list wants. Frames
+                // that waiting lists want stay (the borrow limit in ingest bounds them): a
+                // stalled daemon receives lists and frames in one batch, and evicting the
+                // oldest there took a frame from the list about to use it.
                 if self.frames.len() > wire::FRAME_BUFFER {
-                    self.frames.pop_front();
-                    books.lock().expect("books").sum.frames_evicted += 1;
+                    let wanted = |f: &Held| {
+                        let id = f.sample.user_header().frame_id;
+                        self.pending.iter().any(|p| p.header.frame_id == id)
+                    };
+                    if let Some(k) = self.frames.iter().position(|f| !wanted(f)) {
+                        self.frames.remove(k);
+                        books.lock().expect("books").sum.frames_evicted += 1;
+                    }
                 }
             }
         }
@@ -88,8 +98,9 @@ impl<'a> TrackStage<'a> {
     pub fn next_ready(&mut self, stop: bool, books: &Mutex<Books>) -> Option<Tracked> {
         let p = self.pending.front()?;
         let want = p.header.frame_id;
-        let found = self.frames.iter().any(|f| f.sample.user_header().frame_id == want);
-        if !found && p.received.elapsed() < self.cfg.frame_wait && !stop {
+        // Frames come in order, so once a later frame is here this one will not come.
+        let settled = self.frames.iter().any(|f| f.sample.user_header().frame_id >= want);
+        if !settled && p.received.elapsed() < self.cfg.frame_wait && !stop {
             return None;
         }
         let p = self.pending.pop_front().expect("front exists");
@@ -141,5 +152,106 @@ impl<'a> TrackStage<'a> {
         self.ahead_ns = t0.elapsed().as_nanos() as u64;
         books.lock().expect("books").prepared(self.ahead_ns);
         self.ahead_for = Some((next, with_image));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Svc;
+    use iceoryx2::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A camera's frame topic in this process: frames are real iceoryx2 samples.
+    struct Topic {
+        prefix: String,
+        _node: Node<Svc>,
+        publisher: iceoryx2::port::publisher::Publisher<Svc, [u8], wire::FrameHeader>,
+        subscriber: iceoryx2::port::subscriber::Subscriber<Svc, [u8], wire::FrameHeader>,
+    }
+
+    impl Topic {
+        fn new(tag: &str) -> Self {
+            let prefix = format!("gtu{}{tag}_", std::process::id());
+            let node = NodeBuilder::new().config(&wire::config(&prefix).unwrap()).create::<Svc>().unwrap();
+            let svc = wire::Services::<Svc>::open(&node, "cam").unwrap();
+            let publisher = svc.frames.publisher_builder().initial_max_slice_len(16 * 16).create().unwrap();
+            let subscriber = svc.frames.subscriber_builder().create().unwrap();
+            Topic { prefix, _node: node, publisher, subscriber }
+        }
+
+        fn frame<'a>(&self, id: u64, count: &'a AtomicUsize) -> Input<'a> {
+            let mut s = self.publisher.loan_slice_uninit(16 * 16).unwrap();
+            *s.user_header_mut() = wire::FrameHeader {
+                frame_id: id,
+                capture_ns: 0,
+                width: 16,
+                height: 16,
+                stride: 16,
+                pixel_format: wire::WirePixelFormat::Gray8 as u32,
+            };
+            s.write_from_fn(|i| (i * 7 % 251) as u8).send().unwrap();
+            Input::Frame(Held::new(self.subscriber.receive().unwrap().expect("sent"), count))
+        }
+    }
+
+    impl Drop for Topic {
+        fn drop(&mut self) {
+            wire::remove_prefix_files(&self.prefix);
+        }
+    }
+
+    fn list<'a>(id: u64) -> Input<'a> {
+        let header = wire::DetectionListHeader { frame_id: id, capture_ns: 0, image_width: 16, image_height: 16 };
+        Input::List(Pending { header, detections: Vec::new(), received: Instant::now(), restart: false })
+    }
+
+    fn config(tag: &str) -> DaemonConfig {
+        let mut cfg = DaemonConfig::new("cam");
+        cfg.iox_prefix = format!("gtu{}{tag}_", std::process::id());
+        cfg.frame_wait = Duration::from_secs(600);
+        cfg
+    }
+
+    #[test]
+    fn a_batch_of_lists_and_more_frames_than_the_buffer_pairs_up() {
+        let topic = Topic::new("batch");
+        let cfg = config("batch");
+        let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0)));
+        let mut stage = TrackStage::new(&cfg).unwrap();
+        let n = wire::FRAME_BORROWS as u64 - 1;
+        for id in 1..=n {
+            stage.accept(list(id), &books);
+        }
+        for id in 1..=n {
+            stage.accept(topic.frame(id, &count), &books);
+        }
+        for id in 1..=n {
+            assert_eq!(stage.next_ready(false, &books).map(|t| t.header.frame_id), Some(id));
+        }
+        let b = books.lock().unwrap();
+        assert_eq!((b.sum.frames_missing, b.sum.frames_evicted), (0, 0));
+        assert_eq!(count.load(Ordering::Relaxed), 0, "every frame let go");
+    }
+
+    #[test]
+    fn a_lost_frame_is_not_waited_for_once_a_later_one_is_here() {
+        let topic = Topic::new("lost");
+        let cfg = config("lost");
+        let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0)));
+        let mut stage = TrackStage::new(&cfg).unwrap();
+        for id in 1..=3 {
+            stage.accept(list(id), &books);
+        }
+        stage.accept(topic.frame(2, &count), &books);
+        assert_eq!(stage.next_ready(false, &books).map(|t| t.header.frame_id), Some(1));
+        assert_eq!(books.lock().unwrap().sum.frames_missing, 1);
+        assert_eq!(stage.next_ready(false, &books).map(|t| t.header.frame_id), Some(2));
+        assert_eq!(books.lock().unwrap().sum.frames_missing, 1);
+        // Frame 3 may still come: list 3 waits for it.
+        assert!(stage.next_ready(false, &books).is_none());
+        stage.accept(topic.frame(3, &count), &books);
+        assert_eq!(stage.next_ready(false, &books).map(|t| t.header.frame_id), Some(3));
+        assert_eq!(books.lock().unwrap().sum.frames_missing, 1);
     }
 }
