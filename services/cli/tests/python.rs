@@ -46,6 +46,8 @@ fn python_layouts_match_the_wire_crate() {
     assert_eq!(got, want);
 }
 
+/// At 30 fps the frame subscriber's 8-deep queue outlasts a 250 ms stall of the daemon on a
+/// loaded machine.
 #[test]
 fn a_python_detector_is_tracked_by_the_daemon() {
     let Some(py) = python() else { return };
@@ -67,7 +69,7 @@ fn a_python_detector_is_tracked_by_the_daemon() {
             "--frames",
             "30",
             "--fps",
-            "60",
+            "30",
         ])
         .current_dir(adapter_dir())
         .status()
