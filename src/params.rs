@@ -161,14 +161,34 @@ pub struct Params {
     /// Minimum detection confidence for a detection to start a new track.
     pub new_track_conf: f64,
     /// No new track starts from a detection that has at least this share of its area inside
-    /// the box of a bigger confirmed track matched in the same frame: such a box is nearly
-    /// always a second, partial detection of that target (legs, a head, half of a merged
-    /// pair), and a track born on it takes the target's id at the next crossing. 0 turns the
-    /// rule off. 0.7 (bench/README.md): TUD-Campus 16-seed mean HOTA +2.6, MOT17 -0.04, the
-    /// weak-detection sets and the rendered scenes with frames level (within 0.05); lower
-    /// shares gain more on TUD and start costing MOT17-05. An overlap by IoU cannot tell this
-    /// apart: a partial box has a low IoU with the whole one.
+    /// the box of a bigger present track (see `present_misses`): such a box is nearly always
+    /// a second, partial detection of that target (legs, a head, half of a merged pair), or
+    /// the visible part of one whose whole box the detector missed, and a track born on it
+    /// takes the target's id at the next crossing. 0 turns the rule off. 0.7
+    /// (bench/README.md; with matched tracks only): TUD-Campus 16-seed mean HOTA +2.6, MOT17
+    /// -0.04, the weak-detection sets and the rendered scenes with frames level (within
+    /// 0.05); lower shares gain more on TUD and start costing MOT17-05. An overlap by IoU
+    /// cannot tell this apart: a partial box has a low IoU with the whole one.
     pub birth_containment: f64,
+    /// A matched detection that holds at least this share of the predicted box of another
+    /// present track left unmatched in the same frame is a box of a group: two targets seen
+    /// as one (crossing people, cows side by side). The matched track moves to it but keeps
+    /// its velocity (see `Track::strong`), so that when the group parts each track goes on in
+    /// its own direction instead of the merged box's (found on TUD-Campus, where a track that
+    /// took two crossing people's box turned round with it and went off with the other one).
+    /// 0 turns the rule off. 0.7 (bench/README.md), with `present_misses` 3 and 16-seed means:
+    /// TUD-Campus HOTA / IDF1 +2.85 / +6.0, TUD-Stadtmitte +0.26 / +0.37, MOT17 level (51.01),
+    /// rendered scenes with frames Super +0.7 / +1.3; the weak-detection sets -0.09 (crowds
+    /// +0.4 / +0.6, a barn -0.9, degraded MOT17 -1.0 to +1.1). 0.5 and 0.9 measure the same
+    /// within 0.1.
+    pub group_containment: f64,
+    /// A confirmed track (`min_hits` matches) counts as present for the rules that ask
+    /// whether a target is there although its detection is not (`birth_containment`,
+    /// `group_containment`) until it has missed more than this many frames in a row, this
+    /// one included: a target hidden for a frame or two is still where it was. 0 counts only
+    /// tracks matched in the frame. 3 (bench/README.md): for `birth_containment` alone, 0 / 1
+    /// / 2 / 3 gave TUD-Campus 16-seed means 48.20 / 48.55 / 48.85 / 48.86, MOT17 level.
+    pub present_misses: u32,
     /// Detections below this confidence are ignored altogether.
     pub min_conf: f64,
     /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the motion
@@ -302,6 +322,8 @@ impl Params {
             unmatched_cost: 1.0,
             new_track_conf: 0.5,
             birth_containment: 0.7,
+            group_containment: 0.7,
+            present_misses: 3,
             min_conf: 0.0,
             lambda_s: 0.5,
             sigma_h: 0.6,
@@ -352,6 +374,7 @@ impl Params {
             ("motion_gate", self.motion_gate),
             ("new_track_conf", self.new_track_conf),
             ("birth_containment", self.birth_containment),
+            ("group_containment", self.group_containment),
             ("min_conf", self.min_conf),
             ("lambda_s", self.lambda_s),
             ("sigma_h", self.sigma_h),
@@ -467,6 +490,8 @@ impl Params {
         "unmatched_cost",
         "new_track_conf",
         "birth_containment",
+        "group_containment",
+        "present_misses",
         "min_conf",
         "lambda_s",
         "sigma_h",
@@ -531,6 +556,8 @@ impl Params {
             "unmatched_cost" => self.unmatched_cost = num()?,
             "new_track_conf" => self.new_track_conf = num()?,
             "birth_containment" => self.birth_containment = num()?,
+            "group_containment" => self.group_containment = num()?,
+            "present_misses" => self.present_misses = whole()?,
             "min_conf" => self.min_conf = num()?,
             "lambda_s" => self.lambda_s = num()?,
             "sigma_h" => self.sigma_h = num()?,

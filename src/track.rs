@@ -116,19 +116,24 @@ impl Track {
     /// A match (eq. 22): the state becomes the detection, except that once the track has two
     /// earlier matches it keeps `Params::size_smoothing` of its previous size; penalty and age
     /// reset. The measured velocity is the displacement since the last match per frame,
-    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
-    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
+    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped. A box of a
+    /// group (`in_group`, see `Params::group_containment`) moves the track but leaves its
+    /// velocity and the matches it is measured from as they were: the group's box moves as a
+    /// mix of its members, not as this one.
+    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, in_group: bool, p: &Params) {
         let d = det.state();
-        while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity_window as u64 {
-            self.history.pop_front();
+        if !in_group {
+            while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity_window as u64 {
+                self.history.pop_front();
+            }
+            let (t0, d0) = self.history[0];
+            let mut measured = (d - d0) / ((self.steps - t0).max(1) as f64);
+            measured[2] *= p.size_velocity;
+            measured[3] *= p.size_velocity;
+            let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
+            self.v = clamp(&v, &(axis_scale(det) * p.v_max));
+            self.history.push_back((self.steps, d));
         }
-        let (t0, d0) = self.history[0];
-        let mut measured = (d - d0) / ((self.steps - t0).max(1) as f64);
-        measured[2] *= p.size_velocity;
-        measured[3] *= p.size_velocity;
-        let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
-        self.v = clamp(&v, &(axis_scale(det) * p.v_max));
-        self.history.push_back((self.steps, d));
         let keep = if self.hits >= 2 { p.size_smoothing } else { 0.0 };
         let (w, h) = (self.x[2], self.x[3]);
         self.x = d;
@@ -246,7 +251,7 @@ mod tests {
             t.weak_swarm(&g, if k % 2 == 0 { 0.95 } else { 0.1 }, true, &p);
             assert!((0.0..=1.0).contains(&t.pen));
         }
-        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
+        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
         assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
     }
 
@@ -254,14 +259,32 @@ mod tests {
     fn a_matched_size_keeps_its_share_of_the_old_one_after_two_matches() {
         let p = Params { size_smoothing: 0.25, ..Params::default() };
         let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
-        t.strong(&Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
+        t.strong(&Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
         let det = Bbox::from_tlwh(4.0, 0.0, 20.0, 40.0);
-        t.strong(&det, 0.9, 1, &p);
+        t.strong(&det, 0.9, 1, false, &p);
         assert_eq!((t.x[0], t.x[1]), (det.state()[0], det.state()[1]), "the centre is the detection's");
         assert!((t.x[2] - 17.5).abs() < 1e-12 && (t.x[3] - 35.0).abs() < 1e-12, "{:?}", t.x);
         let mut young = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
-        young.strong(&det, 0.9, 1, &p);
+        young.strong(&det, 0.9, 1, false, &p);
         assert_eq!(young.x, det.state(), "a young track takes the whole detection");
+    }
+
+    #[test]
+    fn a_box_of_a_group_moves_the_track_but_not_its_velocity() {
+        let p = Params::default();
+        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        for k in 1..=3 {
+            t.steps += 1;
+            t.strong(&Bbox::from_tlwh(2.0 * k as f64, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
+        }
+        let (v, matches, hits) = (t.v, t.history.len(), t.hits);
+        assert!(v[0] > 1.0, "{v:?}");
+        t.steps += 1;
+        let group = Bbox::from_tlwh(-6.0, 0.0, 20.0, 20.0);
+        t.strong(&group, 0.9, 1, true, &p);
+        assert_eq!((t.v, t.history.len()), (v, matches), "velocity and its baseline stay");
+        assert_eq!((t.x[0], t.x[1]), (group.state()[0], group.state()[1]), "the track moves to the box");
+        assert_eq!((t.misses, t.hits), (0, hits + 1), "it is a match all the same");
     }
 
     #[test]

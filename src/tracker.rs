@@ -279,6 +279,7 @@ impl Tracker {
             det_used[di] = true;
         }
         let previous: Vec<State> = self.tracks.iter().map(|t| t.x).collect();
+        let in_group = group_matches(&self.tracks, &matched, &predicted, &dets, &p);
         let mut feat = Vec::new();
         for (i, t) in self.tracks.iter_mut().enumerate() {
             t.steps += 1;
@@ -290,7 +291,7 @@ impl Tracker {
                 Some((di, motion)) => {
                     let d = &dets[di];
                     t.observe_innovation(motion);
-                    t.strong(&d.bbox, d.score, d.class_id, &p);
+                    t.strong(&d.bbox, d.score, d.class_id, in_group[i], &p);
                     if p.report_smoothing > 0.0 && t.hits > 2 {
                         t.shown = Some(t.x + (predicted[i] - t.x) * p.report_smoothing);
                     }
@@ -339,15 +340,14 @@ impl Tracker {
         // Expiry (eq. 26) with the dynamic penalty for young tracks.
         self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
         // New tracks from unmatched confident detections that are not part of a matched target.
-        let matched_boxes: Vec<Bbox> = if p.birth_containment > 0.0 {
-            let confirmed = |t: &&Track| t.state == TrackState::Strong && t.hits >= p.min_hits;
-            self.tracks.iter().filter(confirmed).map(|t| t.bbox()).collect()
+        let present: Vec<Bbox> = if p.birth_containment > 0.0 {
+            self.tracks.iter().filter(|t| is_present(t, t.misses, &p)).map(|t| t.bbox()).collect()
         } else {
             Vec::new()
         };
         let part_of_a_target = |b: &Bbox| {
             let area = b.w * b.h;
-            matched_boxes.iter().any(|o| o.w * o.h > area && o.intersection(b) >= p.birth_containment * area)
+            present.iter().any(|o| o.w * o.h > area && o.intersection(b) >= p.birth_containment * area)
         };
         for (di, d) in dets.iter().enumerate() {
             if det_used[di] || d.score < p.new_track_conf || part_of_a_target(&d.bbox) {
@@ -394,6 +394,40 @@ impl Tracker {
         out.sort_by_key(|o| o.id);
         StepOutput { tracks: out, rejected }
     }
+}
+
+/// A confirmed track that, with `misses` frames missed in a row, still counts as present.
+fn is_present(t: &Track, misses: u32, p: &Params) -> bool {
+    t.hits >= p.min_hits && misses <= p.present_misses
+}
+
+/// For each track, whether its match this frame is a box of a group: the detection also holds
+/// `Params::group_containment` of the predicted box of another present track that is left
+/// unmatched (it misses this frame, hence `misses + 1`).
+fn group_matches(
+    tracks: &[Track],
+    matched: &[Option<(usize, f64)>],
+    predicted: &[State],
+    dets: &[Detection],
+    p: &Params,
+) -> Vec<bool> {
+    let hidden: Vec<Bbox> = (0..tracks.len())
+        .filter(|&j| {
+            p.group_containment > 0.0 && matched[j].is_none() && is_present(&tracks[j], tracks[j].misses + 1, p)
+        })
+        .map(|j| Bbox::from_state(&predicted[j]))
+        .collect();
+    matched
+        .iter()
+        .zip(tracks)
+        .map(|(m, t)| match m {
+            Some((di, _)) if t.hits >= p.min_hits => {
+                let d = &dets[*di].bbox;
+                hidden.iter().any(|b| d.intersection(b) >= p.group_containment * b.w * b.h)
+            }
+            _ => false,
+        })
+        .collect()
 }
 
 fn filter_detections(dets: &[Detection], min_conf: f64) -> (Vec<Detection>, usize) {
@@ -596,6 +630,53 @@ mod tests {
                 reported = out.tracks.len();
             }
             assert_eq!(reported, want, "birth_containment {containment}");
+        }
+    }
+
+    #[test]
+    fn the_visible_part_of_a_target_missed_for_a_frame_starts_no_track() {
+        for (present, want) in [(3, 1), (0, 2)] {
+            let p = Params { present_misses: present, ..Params::default() };
+            let mut tr = Tracker::new(p, 1).unwrap();
+            let mut ids = std::collections::BTreeSet::new();
+            for f in 1..=10u64 {
+                let whole = Detection { bbox: Bbox::from_tlwh(100.0, 100.0, 40.0, 100.0), score: 0.9, class_id: 1 };
+                let legs = Detection { bbox: Bbox::from_tlwh(105.0, 150.0, 30.0, 45.0), score: 0.9, class_id: 1 };
+                // Frames 5 and 6 have only the legs: the whole box was missed.
+                let dets = if (5..=6).contains(&f) { vec![legs] } else { vec![whole] };
+                let out = tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: None });
+                ids.extend(out.tracks.iter().map(|t| t.id));
+            }
+            assert_eq!(ids.len(), want, "present_misses {present}");
+        }
+    }
+
+    #[test]
+    fn a_box_holding_two_targets_leaves_the_velocities_alone() {
+        let a = |f: u64| Detection {
+            bbox: Bbox::from_tlwh(100.0 + 2.0 * f as f64, 100.0, 40.0, 100.0),
+            score: 0.9,
+            class_id: 1,
+        };
+        let b = |f: u64| Detection {
+            bbox: Bbox::from_tlwh(150.0 - 2.0 * f as f64, 100.0, 40.0, 100.0),
+            score: 0.9,
+            class_id: 1,
+        };
+        for (share, kept) in [(0.7, true), (0.0, false)] {
+            let p = Params { group_containment: share, ..Params::default() };
+            let mut tr = Tracker::new(p, 1).unwrap();
+            for f in 1..=6u64 {
+                tr.step(&FrameInput { frame: f, detections: &[a(f), b(f)], image: None, image_size: None });
+            }
+            assert_eq!(tr.tracks().len(), 2);
+            let before: Vec<State> = tr.tracks().iter().map(|t| t.v).collect();
+            // Frame 7: one box around both.
+            let both = Detection { bbox: Bbox::from_tlwh(114.0, 100.0, 62.0, 100.0), score: 0.9, class_id: 1 };
+            tr.step(&FrameInput { frame: 7, detections: &[both], image: None, image_size: None });
+            let after: Vec<State> = tr.tracks().iter().map(|t| t.v).collect();
+            assert_eq!(tr.tracks().iter().filter(|t| t.state == TrackState::Strong).count(), 1);
+            assert_eq!(before == after, kept, "group_containment {share}: {before:?} -> {after:?}");
         }
     }
 
