@@ -206,17 +206,15 @@ mod tests {
         Input::List(Pending { header, detections: Vec::new(), received: Instant::now(), restart: false })
     }
 
-    fn config(tag: &str) -> DaemonConfig {
-        let mut cfg = DaemonConfig::new("cam");
-        cfg.iox_prefix = format!("gtu{}{tag}_", std::process::id());
-        cfg.frame_wait = Duration::from_secs(600);
-        cfg
+    /// Lists wait for their frames as long as a test could run.
+    fn config() -> DaemonConfig {
+        DaemonConfig { frame_wait: Duration::from_secs(600), ..DaemonConfig::new("cam") }
     }
 
     #[test]
     fn a_batch_of_lists_and_more_frames_than_the_buffer_pairs_up() {
         let topic = Topic::new("batch");
-        let cfg = config("batch");
+        let cfg = config();
         let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0)));
         let mut stage = TrackStage::new(&cfg).unwrap();
         let n = wire::FRAME_BORROWS as u64 - 1;
@@ -237,7 +235,7 @@ mod tests {
     #[test]
     fn a_lost_frame_is_not_waited_for_once_a_later_one_is_here() {
         let topic = Topic::new("lost");
-        let cfg = config("lost");
+        let cfg = config();
         let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0)));
         let mut stage = TrackStage::new(&cfg).unwrap();
         for id in 1..=3 {
