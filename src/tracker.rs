@@ -339,7 +339,7 @@ impl Tracker {
         }
         // Expiry (eq. 26) with the dynamic penalty for young tracks.
         self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
-        // New tracks from unmatched confident detections that are not part of a matched target.
+        // New tracks from unmatched confident detections that are not part of a present target.
         let present: Vec<Bbox> = if p.birth_containment > 0.0 {
             self.tracks.iter().filter(|t| is_present(t, t.misses, &p)).map(|t| t.bbox()).collect()
         } else {
@@ -411,10 +411,11 @@ fn group_matches(
     dets: &[Detection],
     p: &Params,
 ) -> Vec<bool> {
+    if p.group_containment <= 0.0 {
+        return vec![false; tracks.len()];
+    }
     let hidden: Vec<Bbox> = (0..tracks.len())
-        .filter(|&j| {
-            p.group_containment > 0.0 && matched[j].is_none() && is_present(&tracks[j], tracks[j].misses + 1, p)
-        })
+        .filter(|&j| matched[j].is_none() && is_present(&tracks[j], tracks[j].misses + 1, p))
         .map(|j| Bbox::from_state(&predicted[j]))
         .collect();
     matched
