@@ -15,9 +15,18 @@ pub fn motion_cost(particles: &[State], det: &Bbox) -> f64 {
 /// [`motion_cost`] with the particles' box diagonals given, as a track compares the same
 /// particles with many detections (same values, fewer square roots).
 pub fn motion_cost_with(particles: &[State], diagonals: &[f64], det: &Bbox) -> f64 {
+    motion_cost_within(particles, diagonals, det, f64::INFINITY).unwrap_or(1.0)
+}
+
+/// [`motion_cost_with`] for a gate: `None` as soon as the mean must come out above `gate`.
+/// Every term is at least 0 (up to rounding, hence the 1e-9 margin), so the partial sum only
+/// grows; the cost of a pair that passes is computed in full, the same value to the bit.
+pub fn motion_cost_within(particles: &[State], diagonals: &[f64], det: &Bbox, gate: f64) -> Option<f64> {
     if particles.is_empty() {
-        return 1.0;
+        return (1.0 <= gate).then_some(1.0);
     }
+    let n = particles.len() as f64;
+    let bound = (gate + 1e-9) * n;
     let det_diag = det.diagonal();
     let mut sum = 0.0;
     for (s, &diag) in particles.iter().zip(diagonals) {
@@ -26,8 +35,12 @@ pub fn motion_cost_with(particles: &[State], diagonals: &[f64], det: &Bbox) -> f
         let d_o = (diag + det_diag).max(1e-9);
         let c_d = b.state_distance(det).min(d_o) / d_o;
         sum += c_iou * c_d;
+        if sum > bound {
+            return None;
+        }
     }
-    sum / particles.len() as f64
+    let cost = sum / n;
+    (cost <= gate).then_some(cost)
 }
 
 /// One admissible track-detection pair and its cost C_ij in [0, 1].
@@ -188,6 +201,22 @@ mod tests {
             prop_assert!((i - y.iou(&x)).abs() < 1e-12);
             let c = motion_cost(&[x.state()], &y);
             prop_assert!((0.0..=1.0).contains(&c));
+        }
+
+        #[test]
+        fn gated_cost_is_the_full_cost_or_above_the_gate(
+            boxes in proptest::collection::vec((0.0f64..100.0, 0.0f64..100.0, 1.0f64..50.0, 1.0f64..50.0), 1..8),
+            det in (0.0f64..100.0, 0.0f64..100.0, 1.0f64..50.0, 1.0f64..50.0),
+            gate in 0.0f64..1.0,
+        ) {
+            let particles: Vec<State> = boxes.iter().map(|b| Bbox::from_tlwh(b.0, b.1, b.2, b.3).state()).collect();
+            let diagonals: Vec<f64> = particles.iter().map(|s| Bbox::from_state(s).diagonal()).collect();
+            let d = Bbox::from_tlwh(det.0, det.1, det.2, det.3);
+            let full = motion_cost_with(&particles, &diagonals, &d);
+            match motion_cost_within(&particles, &diagonals, &d, gate) {
+                Some(c) => prop_assert!(c.to_bits() == full.to_bits() && c <= gate),
+                None => prop_assert!(full > gate),
+            }
         }
     }
 

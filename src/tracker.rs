@@ -2,7 +2,7 @@
 //! association, and state updates of strong, weak and new tracks.
 
 use crate::appearance::{hog, ImageView};
-use crate::association::{assign, motion_cost_with, Pair};
+use crate::association::{assign, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
@@ -532,10 +532,9 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             if (d.bbox.v - pb.v).abs() > reach_v {
                 continue;
             }
-            let cm = motion_cost_with(&plans[i].particles, &diagonals, &d.bbox);
-            if cm > gate {
+            let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
                 continue;
-            }
+            };
             let cost = p.lambda_p * cm + p.lambda_d * (1.0 - d.score) + p.lambda_h * t.pen;
             pairs.push(Pair { track: i, det: dk, cost, motion: cm });
         }
