@@ -189,6 +189,33 @@ pub struct Params {
     /// tracks matched in the frame. 3 (bench/README.md): for `birth_containment` alone, 0 / 1
     /// / 2 / 3 gave TUD-Campus 16-seed means 48.20 / 48.55 / 48.85 / 48.86, MOT17 level.
     pub present_misses: u32,
+    /// A track's gate (`motion_gate`) grows by this many missed frames' worth (`gate_growth`)
+    /// for each frame in a row its match was a box of a group (a detection holding
+    /// `group_containment` of a hidden track's prediction, hidden for up to `group_misses`
+    /// frames), but only towards detections ahead of it (`group_gate_cone`). A group box says
+    /// little about where each member is, so when the group parts, the member that walks out
+    /// of it is farther along than its track (whose velocity was kept or measured on the
+    /// merged box) and needs a wider gate to keep its id; behind it lies the group it leaves.
+    /// 0 turns it off. 3 (bench/README.md, 16-seed means, HOTA): TUD-Campus 51.05 -> 54.32
+    /// (IDF1 68.95 -> 74.23; the crossing of two people at the left border is kept), MOT17
+    /// and TUD-Stadtmitte within 0.01; 2 / 2.5 / 4 gave Campus 52.28 / 54.07 / 54.32. Without
+    /// the direction condition MOT17-09 lost 1.2 (a track took a newcomer behind it).
+    pub group_gate: f64,
+    /// A detection is ahead of a track for `group_gate` when the angle between the track's
+    /// velocity and the direction from its predicted centre to the detection's centre has at
+    /// least this cosine (0.9: within about 25 degrees). 16-seed means with `group_gate` 3:
+    /// 0 (any detection in front), 0.7, 0.8, 0.9 and 0.95 keep the TUD-Campus gain (54.32) and
+    /// MOT17 (51.00-51.01); on the degraded MOT17-04 / -09 / -02 sets (seeds 0-3; 70.92 /
+    /// 57.62 / 52.82 without `group_gate`) they give 70.62 / 57.25 / 51.49, 70.65 / 57.41 /
+    /// 52.51, 70.65 / 57.41 / 52.49, 70.83 / 57.62 / 52.37 and 70.82 / 57.62 / 52.40: a wide
+    /// cone lets a track in a crowd take the box of someone beside it.
+    pub group_gate_cone: f64,
+    /// How many frames in a row (this one included) a confirmed track left unmatched still
+    /// counts as hidden inside a group box for `group_gate`. 10 (bench/README.md): 7 to 20
+    /// give the same tracks on every sequence measured; 6 loses the TUD-Campus crossing (the
+    /// hidden person had missed 7 frames when the pair parted), 30 and more cost
+    /// TUD-Stadtmitte 1.2 HOTA (predictions that far out fall on other people's boxes).
+    pub group_misses: u32,
     /// Detections below this confidence are ignored altogether.
     pub min_conf: f64,
     /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the motion
@@ -324,6 +351,9 @@ impl Params {
             birth_containment: 0.7,
             group_containment: 0.7,
             present_misses: 3,
+            group_gate: 3.0,
+            group_gate_cone: 0.9,
+            group_misses: 10,
             min_conf: 0.0,
             lambda_s: 0.5,
             sigma_h: 0.6,
@@ -386,6 +416,7 @@ impl Params {
             ("sigma_s", self.sigma_s),
             ("size_velocity", self.size_velocity),
             ("size_smoothing", self.size_smoothing),
+            ("group_gate_cone", self.group_gate_cone),
             ("report_innovation", self.report_innovation),
         ];
         for (f, v) in unit {
@@ -411,6 +442,7 @@ impl Params {
             ("border_margin", self.border_margin),
             ("gate_growth", self.gate_growth),
             ("gate_adapt", self.gate_adapt),
+            ("group_gate", self.group_gate),
             ("unmatched_cost", self.unmatched_cost),
         ];
         for (f, v) in nonneg {
@@ -492,6 +524,9 @@ impl Params {
         "birth_containment",
         "group_containment",
         "present_misses",
+        "group_gate",
+        "group_gate_cone",
+        "group_misses",
         "min_conf",
         "lambda_s",
         "sigma_h",
@@ -558,6 +593,9 @@ impl Params {
             "birth_containment" => self.birth_containment = num()?,
             "group_containment" => self.group_containment = num()?,
             "present_misses" => self.present_misses = whole()?,
+            "group_gate" => self.group_gate = num()?,
+            "group_gate_cone" => self.group_gate_cone = num()?,
+            "group_misses" => self.group_misses = whole()?,
             "min_conf" => self.min_conf = num()?,
             "lambda_s" => self.lambda_s = num()?,
             "sigma_h" => self.sigma_h = num()?,

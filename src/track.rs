@@ -34,6 +34,9 @@ pub struct Track {
     pub hits: u32,
     /// Frames since the last match.
     pub misses: u32,
+    /// Matches in a row that were boxes of a group (see `Params::group_gate`); kept while
+    /// the track misses, reset by a match of its own.
+    pub group_run: u32,
     /// State after the last step.
     pub state: TrackState,
     /// Class id of the last matched detection.
@@ -74,6 +77,7 @@ impl Track {
             age: 0,
             hits: 1,
             misses: 0,
+            group_run: 0,
             state: TrackState::New,
             class_id,
             score,
@@ -90,8 +94,18 @@ impl Track {
 
     /// This track's gate on the mean motion cost of a pair (see `Params`).
     pub fn gate(&self, p: &Params) -> f64 {
+        self.gate_for(p, 0.0)
+    }
+
+    /// The gate towards a detection ahead of the track along its velocity: wider after
+    /// matches to group boxes (`Params::group_gate`).
+    pub fn gate_ahead(&self, p: &Params) -> f64 {
+        self.gate_for(p, p.group_gate * self.group_run as f64)
+    }
+
+    fn gate_for(&self, p: &Params, extra_misses: f64) -> f64 {
         let base = p.motion_gate.max(p.gate_adapt * self.innovation);
-        (base * (1.0 + p.gate_growth * self.misses as f64)).min(1.0)
+        (base * (1.0 + p.gate_growth * (self.misses as f64 + extra_misses))).min(1.0)
     }
 
     /// Folds the motion cost of a match into the running innovation mean.

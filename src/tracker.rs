@@ -279,7 +279,7 @@ impl Tracker {
             det_used[di] = true;
         }
         let previous: Vec<State> = self.tracks.iter().map(|t| t.x).collect();
-        let in_group = group_matches(&self.tracks, &matched, &predicted, &dets, &p);
+        let groups = group_matches(&self.tracks, &matched, &predicted, &dets, &p);
         let mut feat = Vec::new();
         for (i, t) in self.tracks.iter_mut().enumerate() {
             t.steps += 1;
@@ -291,7 +291,9 @@ impl Tracker {
                 Some((di, motion)) => {
                     let d = &dets[di];
                     t.observe_innovation(motion);
-                    t.strong(&d.bbox, d.score, d.class_id, in_group[i], &p);
+                    let hidden_for = groups[i].unwrap_or(u32::MAX);
+                    t.group_run = if hidden_for <= p.group_misses { t.group_run + 1 } else { 0 };
+                    t.strong(&d.bbox, d.score, d.class_id, hidden_for <= p.present_misses, &p);
                     if p.report_smoothing > 0.0 && t.hits > 2 {
                         t.shown = Some(t.x + (predicted[i] - t.x) * p.report_smoothing);
                     }
@@ -401,22 +403,24 @@ fn is_present(t: &Track, misses: u32, p: &Params) -> bool {
     t.hits >= p.min_hits && misses <= p.present_misses
 }
 
-/// For each track, whether its match this frame is a box of a group: the detection also holds
-/// `Params::group_containment` of the predicted box of another present track that is left
-/// unmatched (it misses this frame, hence `misses + 1`).
+/// For each track whose match this frame is a box of a group (the detection also holds
+/// `Params::group_containment` of the predicted box of another confirmed track left
+/// unmatched), how long the most recently seen of those hidden tracks has been missing, this
+/// frame included. Only hidden tracks within `present_misses` or `group_misses` count.
 fn group_matches(
     tracks: &[Track],
     matched: &[Option<(usize, f64)>],
     predicted: &[State],
     dets: &[Detection],
     p: &Params,
-) -> Vec<bool> {
+) -> Vec<Option<u32>> {
     if p.group_containment <= 0.0 {
-        return vec![false; tracks.len()];
+        return vec![None; tracks.len()];
     }
-    let hidden: Vec<Bbox> = (0..tracks.len())
-        .filter(|&j| matched[j].is_none() && is_present(&tracks[j], tracks[j].misses + 1, p))
-        .map(|j| Bbox::from_state(&predicted[j]))
+    let limit = p.present_misses.max(p.group_misses);
+    let hidden: Vec<(Bbox, u32)> = (0..tracks.len())
+        .filter(|&j| matched[j].is_none() && tracks[j].hits >= p.min_hits && tracks[j].misses < limit)
+        .map(|j| (Bbox::from_state(&predicted[j]), tracks[j].misses + 1))
         .collect();
     matched
         .iter()
@@ -424,9 +428,9 @@ fn group_matches(
         .map(|(m, t)| match m {
             Some((di, _)) if t.hits >= p.min_hits => {
                 let d = &dets[*di].bbox;
-                hidden.iter().any(|b| d.intersection(b) >= p.group_containment * b.w * b.h)
+                hidden.iter().filter(|(b, _)| d.intersection(b) >= p.group_containment * b.w * b.h).map(|h| h.1).min()
             }
-            _ => false,
+            _ => None,
         })
         .collect()
 }
@@ -506,8 +510,12 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
     for (i, t) in tracks.iter().enumerate() {
         let pb = Bbox::from_state(&predicted[i]);
         let gate = t.gate(p);
+        let gate_ahead = t.gate_ahead(p);
+        let speed = (t.v[0] * t.v[0] + t.v[1] * t.v[1]).sqrt();
         // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
-        // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
+        // detection, or lies within gate * d_o of it. Beyond that reach no particle can. The
+        // wider gate applies to detections ahead of the track along its velocity (within the
+        // angle whose cosine is `group_gate_cone`).
         let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
         diagonals.clear();
         for s in &plans[i].particles {
@@ -520,7 +528,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             md = md.max(d);
             diagonals.push(d);
         }
-        let far = gate * (md + max_det_diag);
+        let far = gate_ahead * (md + max_det_diag);
         let reach_u = su + ((mw + max_det_w) / 2.0).max(far);
         let reach_v = sv + ((mh + max_det_h) / 2.0).max(far);
         let lo = us.partition_point(|&u| u < pb.u - reach_u);
@@ -532,7 +540,10 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             if (d.bbox.v - pb.v).abs() > reach_v {
                 continue;
             }
-            let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
+            let (du, dv) = (d.bbox.u - pb.u, d.bbox.v - pb.v);
+            let ahead = du * t.v[0] + dv * t.v[1] > p.group_gate_cone * (du * du + dv * dv).sqrt() * speed;
+            let g = if ahead { gate_ahead } else { gate };
+            let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, g) else {
                 continue;
             };
             let cost = p.lambda_p * cm + p.lambda_d * (1.0 - d.score) + p.lambda_h * t.pen;
@@ -677,6 +688,34 @@ mod tests {
             let after: Vec<State> = tr.tracks().iter().map(|t| t.v).collect();
             assert_eq!(tr.tracks().iter().filter(|t| t.state == TrackState::Strong).count(), 1);
             assert_eq!(before == after, kept, "group_containment {share}: {before:?} -> {after:?}");
+            let run = tr.tracks().iter().map(|t| t.group_run).max();
+            assert_eq!(run, Some(kept as u32), "group_containment {share}");
+            // A box of its own ends the run.
+            tr.step(&FrameInput { frame: 8, detections: &[a(8), b(8)], image: None, image_size: None });
+            assert_eq!(tr.tracks().iter().map(|t| t.group_run).max(), Some(0));
+        }
+    }
+
+    #[test]
+    fn after_group_boxes_the_gate_widens_ahead_only() {
+        let p = Params::default();
+        let mut t = Track::new(1, &Bbox::from_tlwh(100.0, 100.0, 40.0, 100.0), 0.9, 1);
+        t.hits = 10;
+        t.v = State::new(3.0, 0.0, 0.0, 0.0);
+        let predicted = vec![predict(&t.x, &t.v, &p)];
+        let plans = vec![Plan { particles: vec![predicted[0]], gbest: predicted[0], gbest_fh: 0.0, evidence: false }];
+        // 20 px off a 40 x 100 box: C_m = (1 - 20 / 60) * 20 / (2 * 107.7) = 0.062, above the
+        // gate of 0.05 and below 0.05 * (1 + 0.05 * 3 * 5) = 0.0875 after five group boxes.
+        let shifted = |dx: f64| {
+            let b = Bbox::from_state(&predicted[0]);
+            Detection { bbox: Bbox { u: b.u + dx, ..b }, score: 0.9, class_id: 1 }
+        };
+        let dets = [shifted(-20.0), shifted(20.0)];
+        for (run, want) in [(0, vec![]), (5, vec![1])] {
+            t.group_run = run;
+            let pairs = candidate_pairs(std::slice::from_ref(&t), &plans, &predicted, &dets, &p);
+            let got: Vec<usize> = pairs.iter().map(|q| q.det).collect();
+            assert_eq!(got, want, "group_run {run}");
         }
     }
 
