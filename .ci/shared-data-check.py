@@ -57,9 +57,7 @@ for fn in sorted(os.listdir(os.path.join(ref, 'lif_t'))):
 
 # 2. Accuracy bars for Super with the default parameters: above the best peer on each sequence
 # (MOT17's from metrics_mot17_visible.tsv, TUD's from metrics_tud.tsv), and MOT17-04 >= 58 / 66.
-# TUD-Campus is known to be below its peer (bench/README.md), so it is reported but does not
-# fail; a bar once met must stay met.
-KNOWN_BELOW = {'TUD-Campus'}
+# Every bar is met (bench/README.md); a bar once met must stay met.
 peers = {}
 for name in ['metrics_mot17_visible.tsv', 'metrics_tud.tsv']:
     for r in tsv(name):
@@ -77,9 +75,9 @@ for seq, bench, det in sequences:
     ok = m['HOTA'] > ph and m['IDF1'] > pi
     if seq == 'MOT17-04':
         ok = ok and m['HOTA'] >= 58 and m['IDF1'] >= 66
-    note = 'ok' if ok else 'BELOW (known)' if seq in KNOWN_BELOW else 'BELOW'
+    note = 'ok' if ok else 'BELOW'
     print(f"super {seq}: HOTA {m['HOTA']:.2f} IDF1 {m['IDF1']:.2f} (best peer {ph:.2f} / {pi:.2f}) {note}")
-    if not ok and seq not in KNOWN_BELOW:
+    if not ok:
         fail.append(f'super {seq} below the bar')
 if fail:
     print('\n'.join(['FAIL: ' + f for f in fail]))
