@@ -512,6 +512,10 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
         let gate = t.gate(p);
         let gate_ahead = t.gate_ahead(p);
         let speed = (t.v[0] * t.v[0] + t.v[1] * t.v[1]).sqrt();
+        let ahead = |b: &Bbox| {
+            let (du, dv) = (b.u - pb.u, b.v - pb.v);
+            du * t.v[0] + dv * t.v[1] > p.group_gate_cone * (du * du + dv * dv).sqrt() * speed
+        };
         // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
         // detection, or lies within gate * d_o of it. Beyond that reach no particle can. The
         // wider gate applies to detections ahead of the track along its velocity (within the
@@ -540,9 +544,8 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             if (d.bbox.v - pb.v).abs() > reach_v {
                 continue;
             }
-            let (du, dv) = (d.bbox.u - pb.u, d.bbox.v - pb.v);
-            let ahead = du * t.v[0] + dv * t.v[1] > p.group_gate_cone * (du * du + dv * dv).sqrt() * speed;
-            let g = if ahead { gate_ahead } else { gate };
+            // Only a track after group boxes has a wider gate to give.
+            let g = if gate_ahead > gate && ahead(&d.bbox) { gate_ahead } else { gate };
             let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, g) else {
                 continue;
             };
