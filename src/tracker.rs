@@ -511,7 +511,9 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
         let pb = Bbox::from_state(&predicted[i]);
         let gate = t.gate(p);
         let gate_ahead = t.gate_ahead(p);
-        let speed = (t.v[0] * t.v[0] + t.v[1] * t.v[1]).sqrt();
+        // Only a track after group boxes has a wider gate to give.
+        let widened = gate_ahead > gate;
+        let speed = if widened { (t.v[0] * t.v[0] + t.v[1] * t.v[1]).sqrt() } else { 0.0 };
         let ahead = |b: &Bbox| {
             let (du, dv) = (b.u - pb.u, b.v - pb.v);
             du * t.v[0] + dv * t.v[1] > p.group_gate_cone * (du * du + dv * dv).sqrt() * speed
@@ -544,8 +546,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             if (d.bbox.v - pb.v).abs() > reach_v {
                 continue;
             }
-            // Only a track after group boxes has a wider gate to give.
-            let g = if gate_ahead > gate && ahead(&d.bbox) { gate_ahead } else { gate };
+            let g = if widened && ahead(&d.bbox) { gate_ahead } else { gate };
             let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, g) else {
                 continue;
             };
