@@ -343,7 +343,11 @@ impl Tracker {
         self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
         // New tracks from unmatched confident detections that are not part of a present target.
         let present: Vec<Bbox> = if p.birth_containment > 0.0 {
-            self.tracks.iter().filter(|t| is_present(t, t.misses, &p)).map(|t| t.bbox()).collect()
+            self.tracks
+                .iter()
+                .filter(|t| confirmed_within(t, t.misses, p.present_misses, &p))
+                .map(|t| t.bbox())
+                .collect()
         } else {
             Vec::new()
         };
@@ -398,9 +402,10 @@ impl Tracker {
     }
 }
 
-/// A confirmed track that, with `misses` frames missed in a row, still counts as present.
-fn is_present(t: &Track, misses: u32, p: &Params) -> bool {
-    t.hits >= p.min_hits && misses <= p.present_misses
+/// A confirmed track that, with `misses` frames missed in a row, still counts as there: for
+/// `limit` `present_misses` (births, a group's kept velocity) or `group_misses`.
+fn confirmed_within(t: &Track, misses: u32, limit: u32, p: &Params) -> bool {
+    t.hits >= p.min_hits && misses <= limit
 }
 
 /// For each track whose match this frame is a box of a group (the detection also holds
@@ -419,7 +424,7 @@ fn group_matches(
     }
     let limit = p.present_misses.max(p.group_misses);
     let hidden: Vec<(Bbox, u32)> = (0..tracks.len())
-        .filter(|&j| matched[j].is_none() && tracks[j].hits >= p.min_hits && tracks[j].misses < limit)
+        .filter(|&j| matched[j].is_none() && confirmed_within(&tracks[j], tracks[j].misses + 1, limit, p))
         .map(|j| (Bbox::from_state(&predicted[j]), tracks[j].misses + 1))
         .collect();
     matched
