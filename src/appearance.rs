@@ -75,11 +75,14 @@ impl<'a> ImageView<'a> {
         if width == 0 || height == 0 {
             return Err(ImageError::Empty);
         }
-        let row_bytes = width * format.bytes_per_pixel();
+        // Checked: the sizes may come from another process, and a product that wrapped would
+        // let the view claim more bytes than `data` holds.
+        let too_big = ImageError::TooShort { needed: usize::MAX, got: data.len() };
+        let row_bytes = width.checked_mul(format.bytes_per_pixel()).ok_or(too_big.clone())?;
         if stride < row_bytes {
             return Err(ImageError::StrideTooSmall { stride, row_bytes });
         }
-        let needed = stride * (height - 1) + row_bytes;
+        let needed = stride.checked_mul(height - 1).and_then(|b| b.checked_add(row_bytes)).ok_or(too_big)?;
         if data.len() < needed {
             return Err(ImageError::TooShort { needed, got: data.len() });
         }

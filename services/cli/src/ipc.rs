@@ -14,9 +14,37 @@ use std::time::{Duration, Instant};
 
 fn node(prefix: Option<&str>) -> Result<(Node<ipc::Service>, String)> {
     let prefix = wire::prefix_from(prefix);
-    let config = wire::config(&prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>().context("creating the iceoryx2 node")?;
+    let node = wire::create_node::<ipc::Service>(&prefix)?;
     Ok((node, prefix))
+}
+
+/// Lists a replay may have in flight with `--max` before it waits for their track lists:
+/// half the daemon's queue, so a burst never overflows it.
+const REPLAY_WINDOW: u64 = (wire::DETECTION_BUFFER / 2) as u64;
+
+/// What a replay knows of its lists: which of its frame ids came back as track lists.
+struct Delivery {
+    tracked: Vec<bool>,
+    count: u64,
+    highest: u64,
+}
+
+impl Delivery {
+    fn new(n: usize) -> Self {
+        Delivery { tracked: vec![false; n + 1], count: 0, highest: 0 }
+    }
+
+    fn take(&mut self, feed: &mut wire::peer::TrackFeed<'_>) -> Result<()> {
+        feed.receive(&mut |l| {
+            let id = l.header.frame_id as usize;
+            if id < self.tracked.len() && !self.tracked[id] {
+                self.tracked[id] = true;
+                self.count += 1;
+                self.highest = self.highest.max(id as u64);
+            }
+        })?;
+        Ok(())
+    }
 }
 
 #[derive(clap::Args)]
@@ -49,9 +77,13 @@ pub struct ReplayArgs {
     /// subscribers are connected.
     #[arg(long, default_value_t = 0)]
     wait_taps: usize,
-    /// Give up waiting for subscribers after this many seconds.
+    /// Give up waiting for subscribers (or, with --max, for the daemon to take more) after
+    /// this many seconds.
     #[arg(long, default_value_t = 30.0)]
     wait_secs: f64,
+    /// After the last list, wait at most this long for the daemon to track every list sent.
+    #[arg(long, default_value_t = 5.0)]
+    settle_secs: f64,
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
@@ -85,43 +117,67 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         }
         (None, None) => bail!("give --det FILE or --sim SCENE"),
     };
-    let (node, _) = node(a.iox_prefix.as_deref())?;
-    let svc = wire::Services::open(&node, &a.camera).map_err(|e| anyhow!(e))?;
-    let det_pub = svc
-        .detections
-        .publisher_builder()
-        .initial_max_slice_len(wire::MAX_DETECTIONS)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .create()?;
+    let (node, prefix) = node(a.iox_prefix.as_deref())?;
+    let svc = wire::Services::open(&node, &a.camera)?;
+    if dets.is_empty() {
+        eprintln!("gentrack replay: warning: no detection lists to publish");
+    }
+    let det_pub = svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create()?;
     let det_note = svc.detections_event.notifier_builder().create()?;
     let with_frames = a.frames.is_some() || sim.is_some();
     let frame_bytes = sim.as_ref().map(|s| s.width * s.height * 3).unwrap_or(1920 * 1080 * 3);
-    let frame_pub = svc
-        .frames
-        .publisher_builder()
-        .initial_max_slice_len(frame_bytes)
-        .allocation_strategy(AllocationStrategy::PowerOfTwo)
-        .max_loaned_samples(2)
-        .create()?;
+    // Frames must fit the slice length declared at creation: the daemon reads no sample that
+    // claims more than its publisher declared it could loan.
+    let frame_pub = svc.frames.publisher_builder().initial_max_slice_len(frame_bytes).max_loaned_samples(2).create()?;
     let frame_note = svc.frames_event.notifier_builder().create()?;
+    // The daemon's track lists say which lists arrived.
+    let mut feed = wire::peer::TrackFeed::new(&svc)?;
+    let mut delivery = Delivery::new(dets.len());
     // Wait for the daemon (and taps) so nothing is published into the void.
     let t0 = Instant::now();
     while svc.detections.dynamic_config().number_of_subscribers() == 0
-        || svc.tracks.dynamic_config().number_of_subscribers() < a.wait_taps
+        || svc.tracks.dynamic_config().number_of_subscribers() < a.wait_taps + 1
     {
         if t0.elapsed().as_secs_f64() > a.wait_secs {
-            bail!("no daemon subscribed to {} within {} s", wire::service_name(&a.camera, "detections"), a.wait_secs);
+            bail!(
+                "no gentrackd subscribed to {} (prefix {prefix}) within {} s",
+                wire::service_name(&a.camera, "detections"),
+                a.wait_secs
+            );
         }
         std::thread::sleep(Duration::from_millis(20));
     }
+    // With --max, as fast as the daemon takes the lists; frames are fewer in its queue.
+    let window = if with_frames { (wire::FRAME_BUFFER / 2) as u64 } else { REPLAY_WINDOW };
     let period = if a.max { Duration::ZERO } else { Duration::from_secs_f64(1.0 / a.fps.max(0.001)) };
     let start = Instant::now();
     let mut buf = Vec::new();
+    let (mut frames_sent, mut unheard) = (0u64, 0u64);
     for (k, frame_dets) in dets.iter().enumerate() {
         let frame_id = k as u64 + 1;
         let due = start + period * k as u32;
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
+        }
+        delivery.take(&mut feed)?;
+        if a.max {
+            let stalled = Instant::now();
+            while frame_id > delivery.highest + window {
+                if stalled.elapsed().as_secs_f64() > a.wait_secs {
+                    bail!(
+                        "gentrackd tracked nothing for {} s; {} of {} lists sent",
+                        a.wait_secs,
+                        frame_id - 1,
+                        dets.len()
+                    );
+                }
+                std::thread::sleep(Duration::from_micros(200));
+                delivery.take(&mut feed)?;
+            }
+        }
+        if svc.detections.dynamic_config().number_of_subscribers() == 0 {
+            // Nobody would get it: counted, and said at the end.
+            unheard += 1;
         }
         // The capture stamp is taken once the frame is in shared memory, as a camera writing
         // into a loaned sample would have it; without frames, once the list is written into
@@ -152,6 +208,9 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
                 None
             };
             if let Some((data, w, h, stride, fmt)) = img {
+                if data.len() > frame_bytes {
+                    bail!("frame {frame_id}: {} bytes, more than the {frame_bytes} a frame may have", data.len());
+                }
                 let s = frame_pub.loan_slice_uninit(data.len())?;
                 let mut s = s.write_from_slice(&data);
                 capture_ns = wire::monotonic_ns();
@@ -160,6 +219,7 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
                 s.send()?;
                 frame_note.notify()?;
                 have_frame = true;
+                frames_sent += 1;
                 buf = data;
             }
         }
@@ -173,6 +233,39 @@ pub fn replay(a: ReplayArgs) -> Result<()> {
         *s.user_header_mut() = wire::DetectionListHeader { frame_id, capture_ns, image_width: w, image_height: h };
         s.send()?;
         det_note.notify()?;
+    }
+    let sent = dets.len() as u64;
+    let elapsed = start.elapsed().as_secs_f64();
+    // Stay until the daemon has tracked the last list (a publisher's unread samples go with
+    // it), or until it has said for a while that it has nothing more of ours.
+    let settle = Instant::now();
+    while delivery.count < sent && settle.elapsed() < Duration::from_secs_f64(a.settle_secs) {
+        std::thread::sleep(Duration::from_millis(2));
+        delivery.take(&mut feed)?;
+        if delivery.highest == sent && settle.elapsed() > Duration::from_millis(200) {
+            break;
+        }
+    }
+    let lost = sent - delivery.count;
+    let mut line = format!(
+        "gentrack replay: {sent} lists ({frames_sent} frames) to camera {} in {elapsed:.2} s ({:.0} lists/s); gentrackd tracked {}",
+        a.camera,
+        sent as f64 / elapsed.max(1e-9),
+        delivery.count
+    );
+    if let Some(st) = feed.latest_stats() {
+        let r = &st.rejections;
+        line += &format!(
+            " (its counts: {} lost on the way, {} dropped from its full queue, {} from another detector, {} forged)",
+            r.frame_gap, r.queue_overflow, r.foreign_detector, r.bad_length
+        );
+    }
+    if unheard > 0 {
+        line += &format!("; {unheard} sent while no gentrackd was subscribed");
+    }
+    eprintln!("{line}");
+    if lost > 0 {
+        bail!("{lost} of {sent} lists were not tracked by gentrackd");
     }
     Ok(())
 }
@@ -201,65 +294,83 @@ pub struct TapArgs {
 }
 
 pub fn tap(a: TapArgs) -> Result<()> {
-    let (node, _) = node(a.iox_prefix.as_deref())?;
-    let svc = wire::Services::open(&node, &a.camera).map_err(|e| anyhow!(e))?;
-    let sub = svc.tracks.subscriber_builder().create()?;
-    let listener = svc.tracks_event.listener_builder().create()?;
+    let (node, prefix) = node(a.iox_prefix.as_deref())?;
+    let svc = wire::Services::open(&node, &a.camera)?;
+    let mut feed = wire::peer::TrackFeed::new(&svc)?;
+    let (listener, stats_listener) = wire::peer::listeners(&svc)?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let guard = waitset.attach_notification(&listener)?;
+    let stats_guard = waitset.attach_notification(&stats_listener)?;
+    // Rows go out as they come: to the file, or to stdout without --out.
+    let mut sink: Box<dyn Write> = match &a.out {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?,
+        )),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+    };
     let mut h = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds");
-    let mut out = String::new();
+    let mut row = String::new();
     let mut count = 0u64;
     let mut last = Instant::now();
-    let mut seen_any = false;
-    let (mut missed, mut last_seq) = (0u64, None::<u64>);
+    let mut io_err = None;
     'outer: loop {
-        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(50))
-            .map_err(|e| anyhow!(e))?;
-        while let Some(s) = sub.receive()? {
-            let now = wire::monotonic_ns();
-            let hd = *s.user_header();
-            h.record(now.saturating_sub(hd.capture_ns).max(1)).ok();
-            // The daemon numbers its lists; a gap is what this subscriber missed (its queue
-            // overflowed) and a step back is a restarted daemon.
-            if let Some(prev) = last_seq {
-                if hd.sequence > prev {
-                    missed += hd.sequence - prev - 1;
-                }
+        let stop_signal = wire::wait_and_drain(
+            &waitset,
+            &[(&listener, &guard), (&stats_listener, &stats_guard)],
+            Duration::from_millis(50),
+        )?;
+        let mut done = false;
+        feed.receive(&mut |l| {
+            if done {
+                return;
             }
-            last_seq = Some(hd.sequence);
-            for t in s.payload() {
-                gentrack::mot::format_row(hd.frame_id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut out);
+            let now = wire::monotonic_ns();
+            h.record(now.saturating_sub(l.header.capture_ns).max(1)).ok();
+            row.clear();
+            for t in &l.tracks {
+                gentrack::mot::format_row(l.header.frame_id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut row);
+            }
+            if let Err(e) = sink.write_all(row.as_bytes()).and_then(|_| sink.flush()) {
+                io_err.get_or_insert(e);
             }
             count += 1;
-            seen_any = true;
             last = Instant::now();
-            if a.count.is_some_and(|c| count >= c) {
-                break 'outer;
-            }
+            done = a.count.is_some_and(|c| count >= c);
+        })?;
+        if let Some(e) = io_err.take() {
+            return Err(anyhow!(e).context("writing track rows"));
         }
-        if stop_signal {
-            break;
+        if done || stop_signal {
+            break 'outer;
         }
         if let Some(idle) = a.idle_exit {
-            if seen_any && last.elapsed().as_secs_f64() > idle
-                || !seen_any && last.elapsed().as_secs_f64() > idle.max(30.0)
+            if count > 0 && last.elapsed().as_secs_f64() > idle
+                || count == 0 && last.elapsed().as_secs_f64() > idle.max(30.0)
             {
                 break;
             }
         }
     }
-    if missed > 0 {
-        eprintln!("gentrack tap: {missed} track lists missed (this subscriber fell behind)");
+    sink.flush().context("writing track rows")?;
+    let c = feed.counts();
+    if c.missed > 0 {
+        eprintln!("gentrack tap: {} track lists missed (this subscriber fell behind)", c.missed);
     }
-    if let Some(p) = &a.out {
-        std::fs::write(p, &out).with_context(|| format!("{}: cannot write", p.display()))?;
+    if c.foreign + c.bad_length + c.unjudged > 0 {
+        eprintln!(
+            "gentrack tap: {} track lists not from gentrackd's publisher and {} with forged lengths were dropped",
+            c.foreign + c.unjudged,
+            c.bad_length
+        );
     }
     if let Some(p) = &a.latency {
         let us = |v: u64| v as f64 / 1000.0;
-        let j = serde_json::json!({"count": count, "missed": missed, "e2e_us": {"p50": us(h.value_at_quantile(0.5)), "p99": us(h.value_at_quantile(0.99)), "p999": us(h.value_at_quantile(0.999)), "max": us(h.max())}});
+        let j = serde_json::json!({"count": count, "missed": c.missed, "foreign": c.foreign + c.unjudged, "e2e_us": {"p50": us(h.value_at_quantile(0.5)), "p99": us(h.value_at_quantile(0.99)), "p999": us(h.value_at_quantile(0.999)), "max": us(h.max())}});
         let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?;
         writeln!(f, "{j}")?;
+    }
+    if count == 0 {
+        bail!("no track list received from gentrackd on camera {} (prefix {prefix})", a.camera);
     }
     Ok(())
 }

@@ -60,10 +60,17 @@ pub(crate) struct Books {
     e2e: Histogram<u64>,
     since: Instant,
     frames_at: u64,
+    /// Detection lists taken off the wire.
+    pub received: u64,
+    /// The last list tracked and its stream's epoch.
+    pub last_frame_id: u64,
+    pub epoch: u64,
+    /// The daemon's track-list publisher, announced in every snapshot.
+    pub tracks_publisher: u128,
 }
 
 impl Books {
-    pub fn new(dead_nodes_cleaned: u64) -> Self {
+    pub fn new(dead_nodes_cleaned: u64, tracks_publisher: u128) -> Self {
         Books {
             sum: RunSummary { dead_nodes_cleaned, ..Default::default() },
             rej: Default::default(),
@@ -73,6 +80,10 @@ impl Books {
             e2e: hist(),
             since: Instant::now(),
             frames_at: 0,
+            received: 0,
+            last_frame_id: 0,
+            epoch: wire::realtime_ns(),
+            tracks_publisher,
         }
     }
 
@@ -85,7 +96,7 @@ impl Books {
     /// A list tracked: held -> step start (`queue`), the step on the latency path, and the
     /// whole step with its stage run ahead (`full`).
     pub fn tracked(&mut self, queue_ns: u64, step_ns: u64, full_ns: u64) {
-        self.sum.frames += 1;
+        self.sum.frames = self.sum.frames.saturating_add(1);
         self.all.queue.record(queue_ns.max(1)).ok();
         self.step.record(step_ns.max(1)).ok();
         self.all.step.record(step_ns.max(1)).ok();
@@ -99,7 +110,7 @@ impl Books {
 
     /// A track list sent: step end -> sent (`publish_ns`) and capture -> sent (`e2e_ns`).
     pub fn published(&mut self, publish_ns: u64, e2e_ns: u64) {
-        self.sum.published += 1;
+        self.sum.published = self.sum.published.saturating_add(1);
         self.all.publish.record(publish_ns.max(1)).ok();
         self.e2e.record(e2e_ns.max(1)).ok();
         self.all.e2e.record(e2e_ns.max(1)).ok();
@@ -114,13 +125,17 @@ impl Books {
             frames: self.sum.frames,
             fps: fps as f32,
             frames_missing: self.sum.frames_missing.min(u32::MAX as u64) as u32,
-            dropped: self.rej.frame_gap,
+            dropped: self.rej.lists_lost(),
             rejected_detections: self.rej.detections(),
             ingest: summary(&self.ingest),
             step: summary(&self.step),
             end_to_end: summary(&self.e2e),
             rejections: self.rej,
             dead_nodes_cleaned: self.sum.dead_nodes_cleaned,
+            received: self.received,
+            last_frame_id: self.last_frame_id,
+            stream_epoch: self.epoch,
+            tracks_publisher: wire::StatsSnapshot::split_id(self.tracks_publisher),
         };
         self.ingest.reset();
         self.step.reset();
@@ -142,7 +157,8 @@ impl Books {
         sum.full_step = totals(&a.full);
         sum.publish = totals(&a.publish);
         sum.rejections = self.rej;
-        sum.rejected += self.rej.detections();
+        sum.rejected = sum.rejected.saturating_add(self.rej.detections());
+        sum.received = self.received;
         (sum, self.all.e2e)
     }
 }

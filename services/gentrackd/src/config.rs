@@ -2,7 +2,7 @@
 //! unknown keys, then validated [`DaemonConfig`]s. `deploy/gentrackd.toml` documents every key
 //! with its default.
 
-use crate::DaemonConfig;
+use crate::{ConfigError, DaemonConfig};
 use gentrack::Params;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -29,6 +29,7 @@ struct RawCamera {
     frames: Option<bool>,
     frame_wait_ms: Option<u64>,
     max_detections: Option<usize>,
+    max_pending: Option<usize>,
     spin_us: Option<u64>,
     pipeline: Option<bool>,
     #[serde(default)]
@@ -37,28 +38,26 @@ struct RawCamera {
 
 /// Reads and validates a configuration file: one [`DaemonConfig`] per `[[camera]]`.
 /// `prefix_override` (from the command line or environment) wins over the file's `iox_prefix`.
-pub fn load(path: &Path, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    parse(&text, prefix_override).map_err(|e| format!("{}: {e}", path.display()))
+pub fn load(path: &Path, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, ConfigError> {
+    let file = |message: String| ConfigError::File { path: path.display().to_string(), message };
+    let text = std::fs::read_to_string(path).map_err(|e| file(format!("cannot read: {e}")))?;
+    parse(&text, prefix_override).map_err(|e| file(e.to_string()))
 }
 
-/// [`load`] on text.
-pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, String> {
-    let raw: RawFile = toml::from_str(text).map_err(|e| e.to_string())?;
+/// [`load`] on text. Every value goes through [`DaemonConfig::validate`], the same check as
+/// the command line's.
+pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonConfig>, ConfigError> {
+    let invalid = ConfigError::Invalid;
+    let raw: RawFile = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
     if raw.camera.is_empty() {
-        return Err("no [[camera]] section".into());
+        return Err(invalid("no [[camera]] section".into()));
     }
     let prefix = prefix_override.or(raw.iox_prefix).unwrap_or_else(|| gentrack_wire::prefix_from(None));
     let stats = Duration::from_millis(raw.stats_interval_ms.unwrap_or(1000));
-    if stats < Duration::from_millis(10) {
-        return Err("stats_interval_ms must be at least 10".into());
-    }
     let mut out: Vec<DaemonConfig> = Vec::new();
     for c in raw.camera {
-        let at = |m: String| format!("camera '{}': {m}", c.name);
-        if c.name.is_empty() || !c.name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-') {
-            return Err(format!("camera name '{}' must be non-empty letters, digits, '_' or '-'", c.name));
-        }
+        let at = |m: String| invalid(format!("camera {:?}: {m}", c.name));
+        gentrack_wire::check_camera(&c.name)?;
         if out.iter().any(|o| o.camera == c.name) {
             return Err(at("appears twice".into()));
         }
@@ -70,36 +69,19 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
         }
         d.seed = c.seed.unwrap_or(0);
         d.threads = c.threads.unwrap_or(1);
-        if d.threads == 0 || d.threads > 64 {
-            return Err(at(format!("threads = {} is not in 1..=64", d.threads)));
-        }
         let frames = c.frames.unwrap_or(false);
-        let wait = c.frame_wait_ms.unwrap_or(if frames { 50 } else { 0 });
         if !frames && c.frame_wait_ms.is_some_and(|w| w > 0) {
             return Err(at("frame_wait_ms is set but frames = false".into()));
         }
-        if wait > 10_000 {
-            return Err(at(format!("frame_wait_ms = {wait} is above 10000")));
+        let wait = c.frame_wait_ms.unwrap_or(if frames { 50 } else { 0 });
+        d.frame_wait = Duration::from_millis(wait.min(u32::MAX as u64));
+        if wait > u32::MAX as u64 {
+            return Err(at(format!("frame_wait_ms = {wait} is not in 0..=10000")));
         }
-        d.frame_wait = Duration::from_millis(wait);
-        if let Some(us) = c.spin_us {
-            if us > 20_000 {
-                return Err(at(format!("spin_us = {us} is above 20000")));
-            }
-            d.spin = Duration::from_micros(us);
-        }
+        d.spin = Duration::from_micros(c.spin_us.unwrap_or(0).min(u32::MAX as u64));
         d.pipeline = c.pipeline.unwrap_or(false);
-        if d.pipeline && !d.spin.is_zero() {
-            return Err(at("spin_us polls on the camera's one thread: it cannot be set with pipeline = true".into()));
-        }
         d.max_detections = c.max_detections.unwrap_or(gentrack_wire::MAX_DETECTIONS);
-        if d.max_detections == 0 || d.max_detections > gentrack_wire::MAX_DETECTIONS {
-            return Err(at(format!(
-                "max_detections = {} is not in 1..={}",
-                d.max_detections,
-                gentrack_wire::MAX_DETECTIONS
-            )));
-        }
+        d.max_pending = c.max_pending.unwrap_or(d.max_pending);
         let mut p = Params::for_variant(d.variant);
         for (k, v) in &c.params {
             let text = match v {
@@ -110,11 +92,11 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
             };
             p.set(k, &text).map_err(|e| at(format!("params.{k}: {}", e.message)))?;
         }
-        p.validate().map_err(|e| at(format!("params: {e}")))?;
         d.params = p;
         d.histogram_log = raw.histogram_log_dir.as_ref().map(|dir| dir.join(format!("{}.hlog", c.name)));
         out.push(d);
     }
+    crate::validate_all(&out)?;
     Ok(out)
 }
 
@@ -162,6 +144,14 @@ mod tests {
             ("[[camera]]\nname = \"a\"\nparams = { wobble = 1 }\n", "unknown parameter"),
             ("[[camera]]\nname = \"a\"\n[[camera]]\nname = \"a\"\n", "twice"),
             ("[[camera]]\nname = \"a b\"\n", "camera name"),
+            (&format!("[[camera]]\nname = \"{}\"\n", "c".repeat(300)), "longer than 64"),
+            ("[[camera]]\nname = \"Barn\"\n[[camera]]\nname = \"barn\"\n", "differ only by case"),
+            ("iox_prefix = \"a/b\"\n[[camera]]\nname = \"a\"\n", "iceoryx2 prefix"),
+            ("iox_prefix = \"\"\n[[camera]]\nname = \"a\"\n", "is empty"),
+            (&format!("iox_prefix = \"{}\"\n[[camera]]\nname = \"a\"\n", "p".repeat(300)), "longer than 64"),
+            ("[[camera]]\nname = \"a\"\nthreads = 100000\n", "threads"),
+            ("[[camera]]\nname = \"a\"\nframes = true\nframe_wait_ms = 99999999999\n", "frame_wait_ms"),
+            ("[[camera]]\nname = \"a\"\nmax_pending = 0\n", "max_pending"),
             ("[[camera]]\nname = \"a\"\nframe_wait_ms = 5\n", "frames = false"),
             ("stats_interval_ms = 1\n[[camera]]\nname = \"a\"\n", "stats_interval_ms"),
             ("iox_prefix = \"x\"\n", "no [[camera]]"),
@@ -169,7 +159,7 @@ mod tests {
             ("[[camera]\n", "expected"),
         ];
         for (text, want) in cases {
-            let e = parse(text, None).unwrap_err();
+            let e = parse(text, None).unwrap_err().to_string();
             assert!(e.contains(want), "{text:?}: {e}");
         }
     }

@@ -19,6 +19,7 @@ use hdrhistogram::Histogram;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::PortFactory as _;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::{WaitSetGuard, WaitSetRunResult};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -66,6 +67,35 @@ pub struct DaemonConfig {
     /// default: on this project's 2-core VM each hand-over adds a thread wake-up to the
     /// latency path and nothing overlaps that was not already overlapped (bench/README.md).
     pub pipeline: bool,
+    /// Most detection lists held waiting to be tracked; past it the oldest is dropped and
+    /// counted (`queue_overflow`). 64 is two seconds at 30 fps: far more than a list waits for
+    /// its frame, few enough that a flood costs a bounded few megabytes and each turn of the
+    /// serving loop (stats, cleanup, the shutdown flag) stays well under a second.
+    pub max_pending: usize,
+}
+
+/// Why a configuration is refused, whichever source it came from (flags, environment, TOML).
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A name that cannot become iceoryx2 files or services.
+    #[error(transparent)]
+    Name(#[from] wire::WireError),
+    /// A value outside its documented bounds.
+    #[error("camera {camera:?}: {key} = {value} is not in {bounds}")]
+    OutOfBounds { camera: String, key: &'static str, value: String, bounds: &'static str },
+    /// Settings that cannot go together.
+    #[error("camera {camera:?}: {message}")]
+    Conflict { camera: String, message: &'static str },
+    /// Two cameras whose names differ only by case would share files on case-insensitive
+    /// tools and confuse every reader; refused.
+    #[error("cameras {a:?} and {b:?} differ only by case")]
+    SameName { a: String, b: String },
+    /// The file could not be read or parsed.
+    #[error("{path}: {message}")]
+    File { path: String, message: String },
+    /// A key of the file is wrong.
+    #[error("{0}")]
+    Invalid(String),
 }
 
 impl DaemonConfig {
@@ -84,13 +114,61 @@ impl DaemonConfig {
             max_detections: wire::MAX_DETECTIONS,
             spin: DEFAULT_SPIN,
             pipeline: false,
+            max_pending: 64,
         }
     }
+
+    /// Checks every value against its bounds: the one check of flags, environment and TOML.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        wire::check_camera(&self.camera)?;
+        wire::check_prefix(&self.iox_prefix)?;
+        let out = |key, value: String, bounds| {
+            Err(ConfigError::OutOfBounds { camera: self.camera.clone(), key, value, bounds })
+        };
+        if !(1..=64).contains(&self.threads) {
+            return out("threads", self.threads.to_string(), "1..=64");
+        }
+        if self.frame_wait > Duration::from_secs(10) {
+            return out("frame_wait_ms", self.frame_wait.as_millis().to_string(), "0..=10000");
+        }
+        if self.spin > Duration::from_millis(20) {
+            return out("spin_us", self.spin.as_micros().to_string(), "0..=20000");
+        }
+        if !(1..=wire::MAX_DETECTIONS).contains(&self.max_detections) {
+            return out("max_detections", self.max_detections.to_string(), "1..=1024");
+        }
+        if !(1..=4096).contains(&self.max_pending) {
+            return out("max_pending", self.max_pending.to_string(), "1..=4096");
+        }
+        if self.stats_interval < Duration::from_millis(10) || self.stats_interval > Duration::from_secs(60) {
+            return out("stats_interval_ms", self.stats_interval.as_millis().to_string(), "10..=60000");
+        }
+        if self.pipeline && !self.spin.is_zero() {
+            return Err(ConfigError::Conflict {
+                camera: self.camera.clone(),
+                message: "spin_us polls on the camera's one thread: it cannot be set with pipeline = true",
+            });
+        }
+        self.params.validate().map_err(|e| ConfigError::Invalid(format!("camera {:?}: params: {e}", self.camera)))
+    }
+}
+
+/// Checks a set of cameras: each valid, and no two names the same but for case.
+pub fn validate_all(cfgs: &[DaemonConfig]) -> Result<(), ConfigError> {
+    for (k, c) in cfgs.iter().enumerate() {
+        c.validate()?;
+        if let Some(o) = cfgs[..k].iter().find(|o| o.camera.eq_ignore_ascii_case(&c.camera)) {
+            return Err(ConfigError::SameName { a: o.camera.clone(), b: c.camera.clone() });
+        }
+    }
+    Ok(())
 }
 
 /// Totals at exit.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RunSummary {
+    /// Detection lists taken off the wire.
+    pub received: u64,
     /// Detection lists tracked.
     pub frames: u64,
     /// Track lists published.
@@ -257,14 +335,14 @@ impl Housekeeping<'_> {
 /// Runs the daemon until `shutdown` is set or SIGINT / SIGTERM arrives; finishes the lists in
 /// flight, publishes final stats and returns the totals.
 pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
-    let config = wire::config(&cfg.iox_prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new().config(&config).create::<Svc>().context("creating the iceoryx2 node")?;
+    cfg.validate()?;
+    let node = wire::create_node::<Svc>(&cfg.iox_prefix)?;
     // A daemon or peer killed before us leaves stale resources: clean them before serving.
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 {
         tracing::warn!(camera = %cfg.camera, cleaned = cleaned.cleanups, "removed resources of dead iceoryx2 nodes");
     }
-    let svc = wire::Services::<Svc>::open(&node, &cfg.camera).map_err(|e| anyhow!(e))?;
+    let svc = wire::Services::<Svc>::open(&node, &cfg.camera)?;
     let det_sub = svc.detections.subscriber_builder().create().context("detections subscriber")?;
     let det_listener = svc.detections_event.listener_builder().create().context("detections listener")?;
     let frame_sub = svc.frames.subscriber_builder().create().context("frames subscriber")?;
@@ -275,13 +353,14 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         .initial_max_slice_len(wire::MAX_TRACKS)
         .allocation_strategy(AllocationStrategy::PowerOfTwo)
         .create()
-        .context("tracks publisher")?;
+        .map_err(|e| squatted(&svc, "tracks", "publisher", e))?;
+    let tracks_publisher = track_pub.id().value();
     let track_notifier = svc.tracks_event.notifier_builder().create().context("tracks notifier")?;
     let house = Housekeeping {
         cfg,
         node: &node,
         detections: &svc.detections,
-        stats_pub: svc.stats.publisher_builder().create().context("stats publisher")?,
+        stats_pub: svc.stats.publisher_builder().create().map_err(|e| squatted(&svc, "stats", "publisher", e))?,
         stats_notifier: svc.stats_event.notifier_builder().create().context("stats notifier")?,
     };
 
@@ -295,11 +374,13 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
 
     let borrowed = AtomicUsize::new(0);
     let stages = Stages {
-        ingest: ingest::Ingest::new(&cfg.camera, cfg.max_detections, det_sub, frame_sub, &borrowed),
+        ingest: ingest::Ingest::new(&svc, cfg.max_detections, det_sub, frame_sub, &borrowed),
         track: stage::TrackStage::new(cfg)?,
         publish: publish::Publish::new(track_pub, track_notifier),
     };
-    let books = Mutex::new(Books::new(cleaned.cleanups));
+    let books = Mutex::new(Books::new(cleaned.cleanups, tracks_publisher));
+    // The first snapshot announces the track-list publisher before any list goes out.
+    house.publish_stats(&books);
     tracing::info!(camera = %cfg.camera, prefix = %cfg.iox_prefix, variant = cfg.variant.name(), pipeline = cfg.pipeline, "gentrackd serving");
 
     if cfg.pipeline {
@@ -316,6 +397,14 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
     Ok(sum)
 }
 
+/// A port of a camera's service that could not be made: most likely a squatter holds its
+/// slots. The error says what to do.
+fn squatted(svc: &wire::Services<Svc>, topic: &str, what: &'static str, e: impl std::fmt::Display) -> anyhow::Error {
+    let hint = ": another process holds its publisher slots (a second gentrackd for this camera, or a squatter); \
+                stop it, or give this camera another name";
+    wire::WireError::Port { what, service: svc.camera_service(topic), detail: e.to_string(), hint }.into()
+}
+
 /// A camera's three stages.
 struct Stages<'a> {
     ingest: ingest::Ingest<'a>,
@@ -323,7 +412,9 @@ struct Stages<'a> {
     publish: publish::Publish,
 }
 
-/// Every stage on the calling thread, one after the other.
+/// Every stage on the calling thread, one after the other. Each turn of the loop takes at most
+/// `max_pending` lists, so stats, cleanup and the shutdown flag are looked at every turn
+/// whatever the load.
 fn serve_inline(
     cfg: &DaemonConfig,
     shutdown: &AtomicBool,
@@ -333,16 +424,20 @@ fn serve_inline(
     books: &Mutex<Books>,
 ) -> Result<()> {
     let Stages { mut ingest, track: mut stage, mut publish } = stages;
-    let mut tick_due = false;
+    let mut house_due = Instant::now() + cfg.stats_interval;
+    let mut more = false;
     loop {
         let stop = shutdown.load(Ordering::Relaxed);
         // Track every list whose frame is here, or whose wait is over.
         while let Some(t) = stage.next_ready(stop, books) {
             publish.send(t, books);
         }
-        // Housekeeping once a second, after the lists at hand are out: it must not delay them.
-        if std::mem::take(&mut tick_due) {
+        // Housekeeping once an interval, after the lists at hand are out: it must not delay
+        // them. By the clock, so a flood that keeps the WaitSet busy cannot starve it.
+        let now = Instant::now();
+        if now >= house_due {
             house.run(&mut ingest, books);
+            house_due = now + cfg.stats_interval;
         }
         if stop {
             return Ok(());
@@ -352,16 +447,19 @@ fn serve_inline(
         // poll for it from there: waking a sleeping thread costs this machine about 100 us,
         // more than the tracker's step. Idle (nothing for a second) the daemon only sleeps.
         let now = Instant::now();
-        let spin_from = if stage.idle() { ingest.poll_from(cfg.spin, now) } else { None };
+        let spin_from = if stage.idle() && !more { ingest.poll_from(cfg.spin, now) } else { None };
         let mut timeout = stage.wait_left().unwrap_or(Duration::from_millis(200)).max(Duration::from_micros(100));
+        timeout = timeout.min(house_due.saturating_duration_since(now));
+        if more {
+            timeout = Duration::ZERO;
+        }
         // epoll, under the WaitSet, rounds a timeout up to whole milliseconds: wait one grain
         // less than the time to the polling start, and poll from whenever the wait ends.
         if let Some(at) = spin_from {
             let until = at.saturating_duration_since(now);
             timeout = if until > EPOLL_GRAIN { timeout.min(until - EPOLL_GRAIN) } else { Duration::ZERO };
         }
-        let woke = wake.wait(timeout, shutdown)?;
-        tick_due |= woke.tick;
+        wake.wait(timeout, shutdown)?;
         if let Some(at) = spin_from {
             if Instant::now() + EPOLL_GRAIN >= at {
                 let give_up = at + 2 * cfg.spin;
@@ -371,7 +469,7 @@ fn serve_inline(
                 wake.drain();
             }
         }
-        ingest.receive(books, &mut |i| stage.accept(i, books));
+        more = ingest.receive(books, cfg.max_pending, &mut |i| stage.accept(i, books));
     }
 }
 
@@ -388,10 +486,11 @@ fn serve_pipelined<'a>(
 ) -> Result<()> {
     use crossbeam::channel::{bounded, RecvTimeoutError};
     let Stages { mut ingest, track: mut stage, mut publish } = stages;
-    // Bounded like the detections subscriber's buffer: a tracking stage that falls behind
-    // holds the ingest thread back, and the lists then wait (or overflow, counted as frame
-    // gaps) in iceoryx2 instead of piling up in memory here.
-    let (to_track, inputs) = bounded::<ingest::Input<'a>>(wire::DETECTION_BUFFER);
+    // Bounded: the ingest takes only as many lists as the channel has room for, so a tracking
+    // stage that falls behind leaves lists waiting (or overflowing, counted as frame gaps) in
+    // iceoryx2 instead of piling up in memory here, and the ingest thread never blocks.
+    let depth = cfg.max_pending.max(1);
+    let (to_track, inputs) = bounded::<ingest::Input<'a>>(depth + wire::FRAME_BORROWS);
     let (to_publish, tracked) = bounded::<stage::Tracked>(wire::DETECTION_BUFFER);
     std::thread::scope(|s| {
         std::thread::Builder::new()
@@ -429,21 +528,29 @@ fn serve_pipelined<'a>(
                 }
             })
             .context("starting the publish thread")?;
-        let mut tick_due = false;
+        let mut house_due = Instant::now() + cfg.stats_interval;
+        let mut more = false;
         let r = loop {
-            if std::mem::take(&mut tick_due) {
+            let now = Instant::now();
+            if now >= house_due {
                 house.run(&mut ingest, books);
+                house_due = now + cfg.stats_interval;
             }
             if shutdown.load(Ordering::Relaxed) {
                 break Ok(());
             }
-            let woke = match wake.wait(Duration::from_millis(200), shutdown) {
-                Ok(w) => w,
-                Err(e) => break Err(e),
+            let wait = if more {
+                // The channel was full: look again soon, without spinning on it.
+                Duration::from_millis(1)
+            } else {
+                house_due.saturating_duration_since(now).min(Duration::from_millis(200))
             };
-            tick_due |= woke.tick;
-            ingest.receive(books, &mut |i| {
-                let _ = to_track.send(i);
+            if let Err(e) = wake.wait(wait, shutdown) {
+                break Err(e);
+            }
+            let room = depth.saturating_sub(to_track.len());
+            more = ingest.receive(books, room, &mut |i| {
+                let _ = to_track.try_send(i);
             });
         };
         // Closing the channel lets the tracking thread finish the lists in flight, then the
@@ -453,33 +560,71 @@ fn serve_pipelined<'a>(
     })
 }
 
+/// Longest wait between two attempts to start a camera that keeps failing.
+const MAX_BACKOFF: Duration = Duration::from_secs(60);
+
 /// Serves every camera on its own thread until `shutdown` is set or a termination signal
-/// arrives. A camera whose service fails (its iceoryx2 resources vanished, say) is logged and
-/// started again after a second; the other cameras go on. Returns each camera's totals of its
-/// last run.
+/// arrives. A camera whose service fails (its iceoryx2 resources vanished, or a squatter holds
+/// them) is reported once with the error, which says what to do, and started again with a
+/// backoff from 1 s doubling to a minute; the same error again is logged at debug level only.
+/// The other cameras go on. Returns each camera's totals of its last run.
 pub fn run_all(cfgs: &[DaemonConfig], shutdown: &AtomicBool) -> Result<Vec<RunSummary>> {
+    validate_all(cfgs)?;
     // Polling cameras need a core each besides the detector's: four polling cameras on two
     // cores raised p99 from 447 to 1845 us (bench/README.md), so then nobody polls.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let cfgs = without_excess_polling(cfgs, cores);
     std::thread::scope(|s| {
-        let handles: Vec<_> = cfgs
-            .iter()
-            .map(|c| {
-                s.spawn(move || loop {
-                    match run(c, shutdown) {
-                        Ok(sum) => return Ok(sum),
-                        Err(e) if !shutdown.load(Ordering::Relaxed) => {
-                            tracing::error!(camera = %c.camera, "camera failed, restarting in 1 s: {e:#}");
-                            std::thread::sleep(Duration::from_secs(1));
-                        }
-                        Err(e) => return Err(e.context(format!("camera {}", c.camera))),
-                    }
-                })
-            })
-            .collect();
+        let handles: Vec<_> = cfgs.iter().map(|c| s.spawn(move || serve_with_backoff(c, shutdown))).collect();
         handles.into_iter().map(|h| h.join().map_err(|_| anyhow!("camera thread panicked"))?).collect()
     })
+}
+
+fn serve_with_backoff(c: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
+    let mut backoff = Duration::from_secs(1);
+    let mut reported: Option<String> = None;
+    loop {
+        let started = Instant::now();
+        match run(c, shutdown) {
+            Ok(sum) => return Ok(sum),
+            Err(e) if !shutdown.load(Ordering::Relaxed) => {
+                // A camera that served a while before failing starts again from a short wait.
+                if started.elapsed() > MAX_BACKOFF {
+                    backoff = Duration::from_secs(1);
+                    reported = None;
+                }
+                let msg = format!("{e:#}");
+                if reported.as_deref() != Some(msg.as_str()) {
+                    tracing::error!(camera = %c.camera, "camera cannot serve: {msg}; retrying with backoff up to {} s", MAX_BACKOFF.as_secs());
+                    reported = Some(msg);
+                } else {
+                    tracing::debug!(camera = %c.camera, backoff_s = backoff.as_secs(), "camera still cannot serve: {msg}");
+                }
+                pause(backoff, shutdown);
+                if shutdown.load(Ordering::Relaxed) {
+                    // Stopped while waiting to try again: a clean exit, nothing was served.
+                    return Ok(RunSummary::default());
+                }
+                backoff = (backoff * 2).min(MAX_BACKOFF);
+            }
+            Err(e) => return Err(e.context(format!("camera {}", c.camera))),
+        }
+    }
+}
+
+/// Waits `d`, or until SIGINT / SIGTERM (which sets `shutdown`).
+fn pause(d: Duration, shutdown: &AtomicBool) {
+    let waited = WaitSetBuilder::new().create::<Svc>().ok().and_then(|ws| {
+        let _guard = ws.attach_interval(d).ok()?;
+        ws.wait_and_process_once_with_timeout(|_| CallbackProgression::Stop, d).ok()
+    });
+    match waited {
+        Some(WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) => {
+            shutdown.store(true, Ordering::Relaxed)
+        }
+        Some(_) => {}
+        None => std::thread::sleep(d),
+    }
 }
 
 /// The configurations to serve on `cores` cores: as given, or with polling off for every camera

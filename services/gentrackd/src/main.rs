@@ -43,6 +43,9 @@ struct Args {
     /// Write an HdrHistogram interval log of end-to-end latency here at shutdown.
     #[arg(long)]
     histogram_log: Option<std::path::PathBuf>,
+    /// Most detection lists held waiting to be tracked (the oldest is dropped past it).
+    #[arg(long, default_value_t = 64)]
+    max_pending: usize,
 }
 
 fn main() -> ExitCode {
@@ -69,11 +72,17 @@ fn main() -> ExitCode {
             cfg.threads = a.threads;
             cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
             cfg.histogram_log = a.histogram_log.clone();
-            cfg.spin = Duration::from_micros(a.spin_us.min(20_000));
+            cfg.spin = Duration::from_micros(a.spin_us);
             cfg.pipeline = a.pipeline;
+            cfg.max_pending = a.max_pending;
             vec![cfg]
         }
     };
+    // The flags and the environment get the same checks as the file.
+    if let Err(e) = gentrackd::validate_all(&cfgs) {
+        eprintln!("gentrackd: {e}");
+        return ExitCode::FAILURE;
+    }
     if a.check_config {
         println!(
             "gentrackd: configuration valid: {} camera(s): {}",

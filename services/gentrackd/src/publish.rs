@@ -21,6 +21,7 @@ impl Publish {
     }
 
     /// Sends `t`; a list that cannot be loaned or sent is logged and left out of the counts.
+    /// The sequence counts lists sent, so a gap a subscriber sees is its own loss.
     pub fn send(&mut self, t: Tracked, books: &Mutex<Books>) {
         let id = t.header.frame_id;
         let mut s = match self.track_pub.loan_slice_uninit(t.tracks.len()) {
@@ -33,6 +34,7 @@ impl Publish {
             capture_ns: t.header.capture_ns,
             publish_ns: now,
             sequence: self.sequence,
+            stream_epoch: t.epoch,
         };
         let s = s.write_from_fn(|i| wire::WireTrack::from_core(&t.tracks[i]));
         match s.send() {

@@ -3,6 +3,7 @@
 
 use crate::books::Books;
 use crate::ingest::{Held, Input, Pending};
+use crate::validate::{bump, RateLimit};
 use crate::{frame_view, DaemonConfig};
 use anyhow::{anyhow, Result};
 use gentrack::{FrameInput, Prepared, Threads, TrackOutput, Tracker};
@@ -17,7 +18,13 @@ pub(crate) struct Tracked {
     pub tracks: Vec<TrackOutput>,
     /// When its step ended.
     pub stepped: Instant,
+    /// The stream its track ids belong to.
+    pub epoch: u64,
 }
+
+/// How long shutdown goes on tracking the lists already received; the rest are counted as
+/// `unfinished`. Well inside the 10 s a supervisor grants before it kills.
+pub(crate) const SHUTDOWN_BUDGET: Duration = Duration::from_millis(500);
 
 pub(crate) struct TrackStage<'a> {
     cfg: &'a DaemonConfig,
@@ -32,6 +39,11 @@ pub(crate) struct TrackStage<'a> {
     ahead_for: Option<(u64, bool)>,
     ahead_ns: u64,
     last_tracked: Option<u64>,
+    /// The current stream's epoch (CLOCK_REALTIME ns at its start).
+    epoch: u64,
+    /// When shutdown began.
+    stopping_since: Option<Instant>,
+    limit: RateLimit,
 }
 
 impl<'a> TrackStage<'a> {
@@ -46,6 +58,9 @@ impl<'a> TrackStage<'a> {
             ahead_for: None,
             ahead_ns: 0,
             last_tracked: None,
+            epoch: wire::realtime_ns(),
+            stopping_since: None,
+            limit: RateLimit::new(Duration::from_secs(1)),
         })
     }
 
@@ -60,6 +75,15 @@ impl<'a> TrackStage<'a> {
                         let fid = f.sample.user_header().frame_id;
                         fid >= id && fid < id + wire::FRAME_BUFFER as u64
                     });
+                }
+                // A full queue drops its oldest list: under a flood the newest lists are the
+                // ones still worth tracking, and memory stays bounded.
+                if self.pending.len() >= self.cfg.max_pending.max(1) {
+                    self.pending.pop_front();
+                    bump(&mut books.lock().expect("books").rej.queue_overflow, 1);
+                    if let Some(n) = self.limit.hit("queue_overflow", Instant::now()) {
+                        tracing::warn!(camera = %self.cfg.camera, events = n, max_pending = self.cfg.max_pending, "pending queue full: oldest list dropped");
+                    }
                 }
                 self.pending.push_back(p);
             }
@@ -96,6 +120,14 @@ impl<'a> TrackStage<'a> {
     /// Tracks the oldest list if its frame is here or its wait is over (at `stop`, without
     /// waiting).
     pub fn next_ready(&mut self, stop: bool, books: &Mutex<Books>) -> Option<Tracked> {
+        if stop && self.stopping_since.get_or_insert_with(Instant::now).elapsed() > SHUTDOWN_BUDGET {
+            let left = std::mem::take(&mut self.pending).len() as u64;
+            if left > 0 {
+                bump(&mut books.lock().expect("books").rej.unfinished, left);
+                tracing::warn!(camera = %self.cfg.camera, lists = left, "shutdown: lists left untracked after {SHUTDOWN_BUDGET:?}");
+            }
+            return None;
+        }
         let p = self.pending.front()?;
         let want = p.header.frame_id;
         // Frames come in order, so once a later frame is here this one will not come.
@@ -106,6 +138,7 @@ impl<'a> TrackStage<'a> {
         let p = self.pending.pop_front().expect("front exists");
         if p.restart {
             self.tracker.reset();
+            self.epoch = wire::realtime_ns().max(self.epoch + 1);
             tracing::warn!(camera = %self.cfg.camera, frame_id = want, "frame id went back: a new stream starts (tracker reset)");
         }
         let frame = self.frames.iter().find(|f| f.sample.user_header().frame_id == want);
@@ -125,6 +158,8 @@ impl<'a> TrackStage<'a> {
         {
             let mut b = books.lock().expect("books");
             b.tracked(queue_ns, step_ns, step_ns + if used { self.ahead_ns } else { 0 });
+            b.last_frame_id = want;
+            b.epoch = self.epoch;
             b.sum.rejected += out.rejected as u64;
             b.sum.frames_missing += missing as u64;
         }
@@ -132,7 +167,7 @@ impl<'a> TrackStage<'a> {
         while self.frames.front().is_some_and(|f| f.sample.user_header().frame_id <= want) {
             self.frames.pop_front();
         }
-        Some(Tracked { header: p.header, tracks: out.tracks, stepped })
+        Some(Tracked { header: p.header, tracks: out.tracks, stepped, epoch: self.epoch })
     }
 
     /// While no list waits, runs the next list's first stage (its detections are still being
@@ -215,7 +250,7 @@ mod tests {
     fn a_batch_of_lists_and_more_frames_than_the_buffer_pairs_up() {
         let topic = Topic::new("batch");
         let cfg = config();
-        let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0)));
+        let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0, 0)));
         let mut stage = TrackStage::new(&cfg).unwrap();
         let n = wire::FRAME_BORROWS as u64 - 1;
         for id in 1..=n {
@@ -236,7 +271,7 @@ mod tests {
     fn a_lost_frame_is_not_waited_for_once_a_later_one_is_here() {
         let topic = Topic::new("lost");
         let cfg = config();
-        let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0)));
+        let (count, books) = (AtomicUsize::new(0), Mutex::new(Books::new(0, 0)));
         let mut stage = TrackStage::new(&cfg).unwrap();
         for id in 1..=3 {
             stage.accept(list(id), &books);

@@ -8,7 +8,12 @@
 //!   between detector and daemon, or skipped by the detector);
 //! - a repeat (== last): the list is rejected (`duplicate_frame`);
 //! - going back (< last): a restarted detector. The tracker is reset and a new stream starts
-//!   (`stream_restart`), so ids and ages from the old stream do not leak into the new one.
+//!   (`stream_restart`), so ids and ages from the old stream do not leak into the new one;
+//! - a jump of more than [`MAX_FRAME_JUMP`] ids: no detector loses that many lists and goes
+//!   on, so it is taken for a new stream too (a restarted detector counting from elsewhere, or
+//!   a forged id), not for billions of lost lists.
+//!
+//! Every counter here adds saturating: a peer's numbers must not wrap the books.
 
 use gentrack::{Bbox, Detection};
 use gentrack_wire as wire;
@@ -16,6 +21,14 @@ use gentrack_wire as wire;
 /// Rejection counters by kind, all since the daemon started: the wire type itself, so the
 /// stats carry them as they are.
 pub type Rejections = wire::RejectionCounts;
+
+/// The largest jump in frame ids still counted as lost lists: about 9 hours at 30 fps.
+pub const MAX_FRAME_JUMP: u64 = 1 << 20;
+
+/// Adds `n` to a counter without wrapping.
+pub fn bump(counter: &mut u64, n: u64) {
+    *counter = counter.saturating_add(n);
+}
 
 /// Converts and checks one list's detections; rejected ones are counted in `r`.
 pub fn detections(
@@ -28,20 +41,20 @@ pub fn detections(
     let (iw, ih) = (header.image_width as f64, header.image_height as f64);
     for (k, d) in items.iter().enumerate() {
         if k >= max {
-            r.too_many += (items.len() - max) as u64;
+            bump(&mut r.too_many, (items.len() - max) as u64);
             break;
         }
         if ![d.x, d.y, d.w, d.h, d.score].iter().all(|v| v.is_finite()) {
-            r.non_finite += 1;
+            bump(&mut r.non_finite, 1);
         } else if d.w <= 0.0 || d.h <= 0.0 {
-            r.bad_size += 1;
+            bump(&mut r.bad_size, 1);
         } else if !(0.0..=1.0).contains(&d.score) {
-            r.bad_score += 1;
+            bump(&mut r.bad_score, 1);
         } else if iw > 0.0
             && ih > 0.0
             && (d.x + 2.0 * d.w < 0.0 || d.y + 2.0 * d.h < 0.0 || d.x - d.w > iw || d.y - d.h > ih)
         {
-            r.out_of_image += 1;
+            bump(&mut r.out_of_image, 1);
         } else {
             out.push(Detection { bbox: Bbox::from_tlwh(d.x, d.y, d.w, d.h), score: d.score, class_id: d.class_id });
         }
@@ -66,10 +79,13 @@ pub enum FrameOrder {
 pub fn frame_order(last: Option<u64>, id: u64) -> FrameOrder {
     match last {
         None => FrameOrder::Next,
-        Some(l) if id == l + 1 => FrameOrder::Next,
-        Some(l) if id > l => FrameOrder::Jump { missing: id - l - 1 },
         Some(l) if id == l => FrameOrder::Duplicate,
-        Some(_) => FrameOrder::Restart,
+        Some(l) if id < l => FrameOrder::Restart,
+        Some(l) => match id - l - 1 {
+            0 => FrameOrder::Next,
+            missing if missing <= MAX_FRAME_JUMP => FrameOrder::Jump { missing },
+            _ => FrameOrder::Restart,
+        },
     }
 }
 
@@ -78,16 +94,26 @@ pub fn frame_order(last: Option<u64>, id: u64) -> FrameOrder {
 pub enum FrameProblem {
     /// Unknown pixel format number.
     UnknownPixelFormat,
-    /// Zero size, a stride below a row, or a payload shorter than the header says.
+    /// Zero size, a side above [`wire::MAX_FRAME_SIDE`], a stride below a row or above
+    /// [`MAX_STRIDE_PAD`] past it, or a payload shorter than the header says.
     BadSize,
 }
 
-/// Checks a frame header against its payload length.
+/// Most padding a row may have past its pixels.
+pub const MAX_STRIDE_PAD: u64 = 4096;
+
+/// Checks a frame header against its payload length (a length already checked against what
+/// its publisher could loan, see `gentrack_wire::checked`).
 pub fn frame(h: &wire::FrameHeader, payload_len: usize) -> Result<wire::WirePixelFormat, FrameProblem> {
     let fmt = wire::WirePixelFormat::from_u32(h.pixel_format).ok_or(FrameProblem::UnknownPixelFormat)?;
     let bpp = fmt.to_core().bytes_per_pixel() as u64;
     let (w, ht, stride) = (h.width as u64, h.height as u64, h.stride as u64);
-    if w == 0 || ht == 0 || stride < w * bpp || (payload_len as u64) < stride * (ht - 1) + w * bpp {
+    let side = wire::MAX_FRAME_SIDE as u64;
+    // Every product here is below 2^14 * 2^14 * 3 + 2^26: no overflow once the sides are capped.
+    if w == 0 || ht == 0 || w > side || ht > side || stride < w * bpp || stride > w * bpp + MAX_STRIDE_PAD {
+        return Err(FrameProblem::BadSize);
+    }
+    if (payload_len as u64) < stride * (ht - 1) + w * bpp {
         return Err(FrameProblem::BadSize);
     }
     Ok(fmt)
@@ -158,6 +184,19 @@ mod tests {
         assert_eq!(frame_order(Some(7), 10), FrameOrder::Jump { missing: 2 });
         assert_eq!(frame_order(Some(7), 7), FrameOrder::Duplicate);
         assert_eq!(frame_order(Some(7), 1), FrameOrder::Restart);
+        assert_eq!(frame_order(Some(u64::MAX), u64::MAX), FrameOrder::Duplicate);
+        assert_eq!(frame_order(Some(7), 8 + MAX_FRAME_JUMP), FrameOrder::Jump { missing: MAX_FRAME_JUMP });
+    }
+
+    /// A frame-id jump to 2^40 once made `dropped` 9223372036854775690 for good: the jump is a
+    /// new stream now, and no id can wrap a counter.
+    #[test]
+    fn counters_that_wrap() {
+        assert_eq!(frame_order(Some(5), 1 << 40), FrameOrder::Restart);
+        assert_eq!(frame_order(Some(0), u64::MAX), FrameOrder::Restart);
+        let mut c = u64::MAX - 1;
+        bump(&mut c, 5);
+        assert_eq!(c, u64::MAX);
     }
 
     #[test]
@@ -168,11 +207,18 @@ mod tests {
         assert_eq!(frame(&wire::FrameHeader { stride: 11, ..h }, 100), Err(FrameProblem::BadSize));
         assert_eq!(frame(&wire::FrameHeader { width: 0, ..h }, 100), Err(FrameProblem::BadSize));
         assert_eq!(frame(&wire::FrameHeader { pixel_format: 9, ..h }, 100), Err(FrameProblem::UnknownPixelFormat));
-        // Huge dimensions do not overflow.
-        assert_eq!(
-            frame(&wire::FrameHeader { width: u32::MAX, height: u32::MAX, stride: u32::MAX, ..h }, 100),
-            Err(FrameProblem::BadSize)
-        );
+        // Huge dimensions do not overflow, whatever length is claimed.
+        for len in [100, usize::MAX] {
+            assert_eq!(
+                frame(&wire::FrameHeader { width: u32::MAX, height: u32::MAX, stride: u32::MAX, ..h }, len),
+                Err(FrameProblem::BadSize)
+            );
+            assert_eq!(
+                frame(&wire::FrameHeader { width: 65535, height: 65535, stride: 65535, pixel_format: 1, ..h }, len),
+                Err(FrameProblem::BadSize)
+            );
+        }
+        assert_eq!(frame(&wire::FrameHeader { stride: 12 + 4097, ..h }, usize::MAX), Err(FrameProblem::BadSize));
     }
 
     #[test]

@@ -6,9 +6,19 @@
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+pub mod checked;
+mod error;
+mod names;
+pub mod node;
+pub mod peer;
+
+pub use error::WireError;
+pub use names::{check_camera, check_prefix, MAX_CAMERA_LEN, MAX_PREFIX_LEN};
+pub use node::create_node;
+
 /// Version suffix of every type name; bump on any layout change so mismatched peers fail at
 /// connect time instead of misreading bytes.
-pub const WIRE_VERSION: u32 = 1;
+pub const WIRE_VERSION: u32 = 2;
 
 /// Header of a detection list (user header of `gentrack/<camera>/detections`).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
@@ -87,7 +97,7 @@ pub struct FrameHeader {
 
 /// Header of a track list (user header of `gentrack/<camera>/tracks`).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("gentrack.TrackListHeader.v1")]
+#[type_name("gentrack.TrackListHeader.v2")]
 #[repr(C)]
 pub struct TrackListHeader {
     pub frame_id: u64,
@@ -97,6 +107,10 @@ pub struct TrackListHeader {
     pub publish_ns: u64,
     /// Lists published on this service since the daemon started, from 0.
     pub sequence: u64,
+    /// When the stream the track ids belong to started (CLOCK_REALTIME ns): a daemon start or a
+    /// detector restart. Track ids restart at 1 with every stream, so `(stream_epoch, id)` is
+    /// what names one target across daemon restarts.
+    pub stream_epoch: u64,
 }
 
 /// Track states on the wire.
@@ -138,7 +152,7 @@ pub struct LatencySummary {
 
 /// Rejections by kind since the daemon started (see gentrackd's `validate` module).
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[type_name("gentrack.RejectionCounts.v1")]
+#[type_name("gentrack.RejectionCounts.v2")]
 #[repr(C)]
 pub struct RejectionCounts {
     pub non_finite: u64,
@@ -151,18 +165,35 @@ pub struct RejectionCounts {
     pub frame_gap: u64,
     pub bad_frame: u64,
     pub unknown_pixel_format: u64,
+    /// Samples (lists or frames) whose element count is more than their publisher could have
+    /// loaned: forged or corrupt, dropped unread.
+    pub bad_length: u64,
+    /// Lists and frames from a second detector while the camera's first one is connected.
+    pub foreign_detector: u64,
+    /// Lists dropped, oldest first, because the daemon's pending queue was full.
+    pub queue_overflow: u64,
+    /// Lists received but left untracked when shutdown's deadline passed.
+    pub unfinished: u64,
 }
 
 impl RejectionCounts {
     /// All detection-level rejections.
     pub fn detections(&self) -> u64 {
-        self.non_finite + self.bad_size + self.bad_score + self.out_of_image + self.too_many
+        [self.non_finite, self.bad_size, self.bad_score, self.out_of_image, self.too_many]
+            .iter()
+            .fold(0u64, |a, v| a.saturating_add(*v))
+    }
+
+    /// Lists the daemon knows it lost: ids skipped on the way, dropped from its full queue, or
+    /// left at shutdown.
+    pub fn lists_lost(&self) -> u64 {
+        self.frame_gap.saturating_add(self.queue_overflow).saturating_add(self.unfinished)
     }
 }
 
 /// Periodic statistics of one camera (payload of `gentrack/<camera>/stats`).
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("gentrack.StatsSnapshot.v1")]
+#[type_name("gentrack.StatsSnapshot.v2")]
 #[repr(C)]
 pub struct StatsSnapshot {
     /// CLOCK_MONOTONIC ns when the snapshot was taken.
@@ -173,7 +204,8 @@ pub struct StatsSnapshot {
     pub fps: f32,
     /// Detection lists tracked without their frame because it did not come in time.
     pub frames_missing: u32,
-    /// Detection lists lost between detector and daemon (frame ids skipped).
+    /// Detection lists lost: frame ids skipped, dropped from the daemon's full queue, or left
+    /// at shutdown ([`RejectionCounts::lists_lost`]).
     pub dropped: u64,
     /// Detections rejected as invalid.
     pub rejected_detections: u64,
@@ -186,6 +218,27 @@ pub struct StatsSnapshot {
     pub rejections: RejectionCounts,
     /// Dead peer nodes cleaned up (a detector killed mid-stream, say).
     pub dead_nodes_cleaned: u64,
+    /// Detection lists taken off the wire since start (before any check).
+    pub received: u64,
+    /// Frame id of the last list tracked (0 before the first).
+    pub last_frame_id: u64,
+    /// The current stream's epoch (see [`TrackListHeader::stream_epoch`]).
+    pub stream_epoch: u64,
+    /// The daemon's track-list publisher ([`iceoryx2`]'s `UniquePublisherId` as a u128, low
+    /// half first): consumers accept track lists from this publisher only.
+    pub tracks_publisher: [u64; 2],
+}
+
+impl StatsSnapshot {
+    /// The announced track-list publisher as iceoryx2 numbers it.
+    pub fn tracks_publisher_id(&self) -> u128 {
+        self.tracks_publisher[0] as u128 | (self.tracks_publisher[1] as u128) << 64
+    }
+
+    /// Splits a publisher id for [`StatsSnapshot::tracks_publisher`].
+    pub fn split_id(id: u128) -> [u64; 2] {
+        [id as u64, (id >> 64) as u64]
+    }
 }
 
 /// Current CLOCK_MONOTONIC time in nanoseconds, the clock of every timestamp on the wire.
@@ -195,6 +248,12 @@ pub fn monotonic_ns() -> u64 {
     // Linux; clock_gettime writes only into it.
     unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Current CLOCK_REALTIME time in nanoseconds: the stream epochs, which must differ across
+/// daemon restarts (the monotonic clock starts again at boot).
+pub fn realtime_ns() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Service name of a camera's topic.
@@ -217,11 +276,15 @@ pub const FRAME_BUFFER: usize = 8;
 pub const FRAME_BORROWS: usize = FRAME_BUFFER + 2;
 /// Queue depth of a track-list subscriber.
 pub const TRACK_BUFFER: usize = 256;
+/// Widest and tallest frame the daemon accepts, in pixels.
+pub const MAX_FRAME_SIDE: u32 = 16384;
 
 /// iceoryx2 configuration with the given global prefix, so parallel runs never cross-talk.
-pub fn config(prefix: &str) -> Result<Config, String> {
+pub fn config(prefix: &str) -> Result<Config, WireError> {
+    check_prefix(prefix)?;
     let mut c = Config::default();
-    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| format!("iceoryx2 prefix '{prefix}': {e:?}"))?;
+    c.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|_| WireError::BadPrefix { prefix: prefix.to_string(), reason: "is not a file name" })?;
     Ok(c)
 }
 
@@ -250,6 +313,8 @@ pub fn prefix_from(arg: Option<&str>) -> String {
 /// `ipc::Service` for a port kept on one thread, `ipc_threadsafe::Service` for ports and samples
 /// handed between threads (the daemon's stage threads); both talk over the same shared memory.
 pub struct Services<S: Service = ipc::Service> {
+    /// The camera these services belong to.
+    pub camera: String,
     pub detections: publish_subscribe::PortFactory<S, [WireDetection], DetectionListHeader>,
     pub detections_event: event::PortFactory<S>,
     pub frames: publish_subscribe::PortFactory<S, [u8], FrameHeader>,
@@ -260,19 +325,29 @@ pub struct Services<S: Service = ipc::Service> {
     pub stats_event: event::PortFactory<S>,
 }
 
-fn name(camera: &str, topic: &str) -> Result<ServiceName, String> {
+fn name(camera: &str, topic: &str) -> Result<ServiceName, WireError> {
+    check_camera(camera)?;
     let n = service_name(camera, topic);
-    n.as_str().try_into().map_err(|e| format!("service name '{n}': {e:?}"))
+    n.as_str()
+        .try_into()
+        .map_err(|_| WireError::BadCamera { name: camera.to_string(), reason: "makes no service name" })
 }
 
 impl<S: Service> Services<S> {
-    /// Opens (or creates) every service of `camera` with the contract's QoS.
-    pub fn open(node: &Node<S>, camera: &str) -> Result<Self, String> {
-        fn err<E: core::fmt::Debug>(camera: &str, t: &str) -> impl Fn(E) -> String {
+    /// The full name of one of this camera's services.
+    pub fn camera_service(&self, topic: &str) -> String {
+        service_name(&self.camera, topic)
+    }
+
+    /// Opens (or creates) every service of `camera` with the contract's QoS. Only one process
+    /// may publish stats (the daemon): its announcement of its track-list publisher is what
+    /// consumers trust ([`peer::TrackFeed`]).
+    pub fn open(node: &Node<S>, camera: &str) -> Result<Self, WireError> {
+        fn err<E: core::fmt::Display>(camera: &str, t: &str) -> impl Fn(E) -> WireError {
             let n = service_name(camera, t);
-            move |e| format!("service {n}: {e:?}")
+            move |e| WireError::Service { service: n.clone(), detail: e.to_string(), hint: error::SQUATTER_HINT }
         }
-        let ev = |t: &str| -> Result<event::PortFactory<S>, String> {
+        let ev = |t: &str| -> Result<event::PortFactory<S>, WireError> {
             node.service_builder(&name(camera, t)?)
                 .event()
                 .max_notifiers(8)
@@ -281,6 +356,7 @@ impl<S: Service> Services<S> {
                 .map_err(err(camera, t))
         };
         Ok(Services {
+            camera: camera.to_string(),
             detections: node
                 .service_builder(&name(camera, "detections")?)
                 .publish_subscribe::<[WireDetection]>()
@@ -325,7 +401,7 @@ impl<S: Service> Services<S> {
                 .enable_safe_overflow(true)
                 .subscriber_max_buffer_size(16)
                 .history_size(1)
-                .max_publishers(2)
+                .max_publishers(1)
                 .max_subscribers(16)
                 .open_or_create()
                 .map_err(err(camera, "stats"))?,
@@ -337,11 +413,11 @@ impl<S: Service> Services<S> {
 /// Sleeps on `waitset` for at most `timeout`, then drains the events of every listener whose
 /// guard fired, so the next wait sleeps again. Returns true when SIGINT or SIGTERM arrived.
 /// The common wake-up of every subscriber here (tap, stats, dashboard, monitor).
-pub fn wait_and_drain(
-    waitset: &WaitSet<ipc::Service>,
-    attached: &[(&iceoryx2::port::listener::Listener<ipc::Service>, &WaitSetGuard<'_, '_, ipc::Service>)],
+pub fn wait_and_drain<S: Service>(
+    waitset: &WaitSet<S>,
+    attached: &[(&iceoryx2::port::listener::Listener<S>, &WaitSetGuard<'_, '_, S>)],
     timeout: core::time::Duration,
-) -> Result<bool, String> {
+) -> Result<bool, WireError> {
     let r = waitset
         .wait_and_process_once_with_timeout(
             |id| {
@@ -354,7 +430,7 @@ pub fn wait_and_drain(
             },
             timeout,
         )
-        .map_err(|e| format!("waitset: {e:?}"))?;
+        .map_err(|e| WireError::WaitSet(e.to_string()))?;
     Ok(matches!(
         r,
         iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
@@ -414,10 +490,11 @@ mod tests {
         assert_eq!((size_of::<DetectionListHeader>(), align_of::<DetectionListHeader>()), (24, 8));
         assert_eq!((size_of::<WireDetection>(), align_of::<WireDetection>()), (48, 8));
         assert_eq!((size_of::<FrameHeader>(), align_of::<FrameHeader>()), (32, 8));
-        assert_eq!((size_of::<TrackListHeader>(), align_of::<TrackListHeader>()), (32, 8));
+        assert_eq!((size_of::<TrackListHeader>(), align_of::<TrackListHeader>()), (40, 8));
         assert_eq!((size_of::<WireTrack>(), align_of::<WireTrack>()), (72, 8));
         assert_eq!((size_of::<LatencySummary>(), align_of::<LatencySummary>()), (16, 4));
-        assert_eq!((size_of::<StatsSnapshot>(), align_of::<StatsSnapshot>()), (176, 8));
+        assert_eq!((size_of::<RejectionCounts>(), align_of::<RejectionCounts>()), (112, 8));
+        assert_eq!((size_of::<StatsSnapshot>(), align_of::<StatsSnapshot>()), (248, 8));
         // SAFETY: type_name only returns a static string.
         let names = unsafe {
             [
@@ -435,9 +512,9 @@ mod tests {
                 "gentrack.DetectionListHeader.v1",
                 "gentrack.Detection.v1",
                 "gentrack.FrameHeader.v1",
-                "gentrack.TrackListHeader.v1",
+                "gentrack.TrackListHeader.v2",
                 "gentrack.Track.v1",
-                "gentrack.StatsSnapshot.v1"
+                "gentrack.StatsSnapshot.v2"
             ]
         );
     }
