@@ -173,7 +173,7 @@ fn main() {
 }
 
 fn node(prefix: &str) -> Node<ipc::Service> {
-    NodeBuilder::new().config(&wire::config(prefix).unwrap()).create::<ipc::Service>().unwrap()
+    wire::create_node::<ipc::Service>(prefix).unwrap()
 }
 
 fn replay(

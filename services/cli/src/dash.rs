@@ -164,12 +164,11 @@ fn screen(latest: &BTreeMap<String, wire::StatsSnapshot>, plain: bool) -> String
 
 pub fn dashboard(a: DashArgs) -> Result<()> {
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
-    let config = wire::config(&prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>()?;
+    let node = wire::create_node::<ipc::Service>(&prefix)?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let mut ports = Vec::new();
     for c in &a.cameras {
-        let svc = wire::Services::open(&node, c).map_err(|e| anyhow!(e))?;
+        let svc = wire::Services::open(&node, c)?;
         let sub = svc.stats.subscriber_builder().create()?;
         let listener = svc.stats_event.listener_builder().create()?;
         ports.push((c.clone(), svc, sub, listener));

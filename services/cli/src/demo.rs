@@ -113,8 +113,8 @@ pub fn run(a: Args) -> Result<()> {
         "gentrack-monitor",
     );
 
-    let node = NodeBuilder::new().config(&wire::config(&prefix).map_err(|e| anyhow!(e))?).create::<ipc::Service>()?;
-    let svc = wire::Services::open(&node, camera).map_err(|e| anyhow!(e))?;
+    let node = wire::create_node::<ipc::Service>(&prefix)?;
+    let svc = wire::Services::open(&node, camera)?;
     let tracks = svc.tracks.subscriber_builder().create()?;
     let stats = svc.stats.subscriber_builder().create()?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
@@ -134,9 +134,8 @@ pub fn run(a: Args) -> Result<()> {
     let detector = {
         let (seq, stop, prefix, fps) = (seq.clone(), stop.clone(), prefix.clone(), a.fps);
         std::thread::spawn(move || -> Result<()> {
-            let node =
-                NodeBuilder::new().config(&wire::config(&prefix).map_err(|e| anyhow!(e))?).create::<ipc::Service>()?;
-            let svc = wire::Services::open(&node, "barn").map_err(|e| anyhow!(e))?;
+            let node = wire::create_node::<ipc::Service>(&prefix)?;
+            let svc = wire::Services::open(&node, "barn")?;
             let dp = svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create()?;
             let dn = svc.detections_event.notifier_builder().create()?;
             let fp = svc

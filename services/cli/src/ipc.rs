@@ -390,15 +390,14 @@ pub struct StatsArgs {
 
 pub fn stats(a: StatsArgs) -> Result<()> {
     let (node, _) = node(a.iox_prefix.as_deref())?;
-    let svc = wire::Services::open(&node, &a.camera).map_err(|e| anyhow!(e))?;
+    let svc = wire::Services::open(&node, &a.camera)?;
     let sub = svc.stats.subscriber_builder().create()?;
     let listener = svc.stats_event.listener_builder().create()?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let guard = waitset.attach_notification(&listener)?;
     let mut n = 0u64;
     loop {
-        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(500))
-            .map_err(|e| anyhow!(e))?;
+        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(500))?;
         while let Some(s) = sub.receive()? {
             let x = s.payload();
             println!(

@@ -48,7 +48,7 @@ fn bad_input_is_rejected_and_counted(pipeline: bool) {
     cfg.max_detections = 5;
     cfg.frame_wait = Duration::from_millis(20);
     let (stop, daemon) = start(cfg);
-    let node = NodeBuilder::new().config(&wire::config(&p).unwrap()).create::<ipc::Service>().unwrap();
+    let node = wire::create_node::<ipc::Service>(&p).unwrap();
     let svc = wire::Services::open(&node, "bad").unwrap();
     let dp = svc.detections.publisher_builder().initial_max_slice_len(64).create().unwrap();
     let dn = svc.detections_event.notifier_builder().create().unwrap();
@@ -156,7 +156,7 @@ fn a_stuck_subscriber_delays_nobody_and_its_losses_are_counted() {
     let mut cfg = DaemonConfig::new("s");
     cfg.iox_prefix = p.clone();
     let (stop, daemon) = start(cfg);
-    let node = NodeBuilder::new().config(&wire::config(&p).unwrap()).create::<ipc::Service>().unwrap();
+    let node = wire::create_node::<ipc::Service>(&p).unwrap();
     let svc = wire::Services::open(&node, "s").unwrap();
     let stuck = svc.tracks.subscriber_builder().create().unwrap(); // never reads until the end
     let d = std::env::temp_dir().join(format!("gentrack-slow-{}", std::process::id()));
@@ -266,7 +266,7 @@ fn frames_far_ahead_do_not_stop_the_daemon(pipeline: bool) {
     cfg.pipeline = pipeline;
     cfg.frame_wait = Duration::from_millis(50);
     let (stop, daemon) = start(cfg);
-    let node = NodeBuilder::new().config(&wire::config(&p).unwrap()).create::<ipc::Service>().unwrap();
+    let node = wire::create_node::<ipc::Service>(&p).unwrap();
     let svc = wire::Services::open(&node, "b").unwrap();
     let fp = svc.frames.publisher_builder().initial_max_slice_len(64 * 64).max_loaned_samples(4).create().unwrap();
     let fnote = svc.frames_event.notifier_builder().create().unwrap();

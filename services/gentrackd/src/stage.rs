@@ -208,7 +208,7 @@ mod tests {
     impl Topic {
         fn new(tag: &str) -> Self {
             let prefix = format!("gtu{}{tag}_", std::process::id());
-            let node = NodeBuilder::new().config(&wire::config(&prefix).unwrap()).create::<Svc>().unwrap();
+            let node = wire::create_node::<Svc>(&prefix).unwrap();
             let svc = wire::Services::<Svc>::open(&node, "cam").unwrap();
             let publisher = svc.frames.publisher_builder().initial_max_slice_len(16 * 16).create().unwrap();
             let subscriber = svc.frames.subscriber_builder().create().unwrap();

@@ -47,13 +47,14 @@ fn settings(path: &Option<PathBuf>) -> Result<Settings> {
 fn run(a: Args) -> Result<()> {
     let mut monitor = Monitor::new(settings(&a.config)?).map_err(|e| anyhow!("settings: {e}"))?;
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
-    let config = wire::config(&prefix).map_err(|e| anyhow!(e))?;
-    let node = NodeBuilder::new().config(&config).create::<ipc::Service>()?;
-    let svc = wire::Services::open(&node, &a.camera).map_err(|e| anyhow!(e))?;
-    let sub = svc.tracks.subscriber_builder().create()?;
-    let listener = svc.tracks_event.listener_builder().create()?;
+    let node = wire::create_node::<ipc::Service>(&prefix)?;
+    let svc = wire::Services::open(&node, &a.camera)?;
+    // Track lists of gentrackd's own publisher only (a forger's are dropped and counted).
+    let mut feed = wire::peer::TrackFeed::new(&svc)?;
+    let (listener, stats_listener) = wire::peer::listeners(&svc)?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let guard = waitset.attach_notification(&listener)?;
+    let stats_guard = waitset.attach_notification(&stats_listener)?;
     let mut out: Box<dyn Write> = match &a.out {
         Some(p) => Box::new(std::io::BufWriter::new(
             std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?,
@@ -63,43 +64,65 @@ fn run(a: Args) -> Result<()> {
     let (mut count, mut last, mut seen_any) = (0u64, Instant::now(), false);
     let mut next_summary: Option<f64> = None;
     let mut t_last = 0.0;
+    let mut failed: Option<anyhow::Error> = None;
     'outer: loop {
-        let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(100))
-            .map_err(|e| anyhow!(e))?;
-        while let Some(s) = sub.receive()? {
-            let t = s.user_header().capture_ns as f64 / 1e9;
+        let stop_signal = wire::wait_and_drain(
+            &waitset,
+            &[(&listener, &guard), (&stats_listener, &stats_guard)],
+            Duration::from_millis(100),
+        )?;
+        let mut done = false;
+        feed.receive(&mut |l| {
+            if done || failed.is_some() {
+                return;
+            }
+            let t = l.header.capture_ns as f64 / 1e9;
             t_last = t;
-            let seen: Vec<Sighting> = s
-                .payload()
+            let seen: Vec<Sighting> = l
+                .tracks
                 .iter()
                 .map(|k| Sighting { id: k.id, x: k.x + k.w / 2.0, y: k.y + k.h / 2.0, class_id: k.class_id })
                 .collect();
-            for e in monitor.update(t, &seen) {
-                writeln!(out, "{}", serde_json::to_string(&e)?)?;
-            }
-            let due = *next_summary.get_or_insert(t + a.summary_every);
-            if t >= due {
-                let mut v = serde_json::to_value(monitor.summary(t))?;
-                v["event"] = "herd_summary".into();
-                writeln!(out, "{v}")?;
-                out.flush()?;
-                next_summary = Some(due + a.summary_every);
+            let mut write = || -> Result<()> {
+                for e in monitor.update(t, &seen) {
+                    writeln!(out, "{}", serde_json::to_string(&e)?)?;
+                }
+                let due = *next_summary.get_or_insert(t + a.summary_every);
+                if t >= due {
+                    let mut v = serde_json::to_value(monitor.summary(t))?;
+                    v["event"] = "herd_summary".into();
+                    writeln!(out, "{v}")?;
+                    out.flush()?;
+                    next_summary = Some(due + a.summary_every);
+                }
+                Ok(())
+            };
+            if let Err(e) = write() {
+                failed = Some(e);
             }
             count += 1;
             seen_any = true;
             last = Instant::now();
-            if a.count.is_some_and(|c| count >= c) {
-                break 'outer;
-            }
+            done = a.count.is_some_and(|c| count >= c);
+        })?;
+        if let Some(e) = failed.take() {
+            return Err(e);
         }
-        if stop_signal {
-            break;
+        if done || stop_signal {
+            break 'outer;
         }
         if let Some(idle) = a.idle_exit {
             if seen_any && last.elapsed().as_secs_f64() > idle {
                 break;
             }
         }
+    }
+    let c = feed.counts();
+    if c.foreign + c.unjudged + c.bad_length > 0 {
+        eprintln!(
+            "gentrack-monitor: {} track lists not from gentrackd were dropped",
+            c.foreign + c.unjudged + c.bad_length
+        );
     }
     let mut v = serde_json::to_value(monitor.summary(t_last))?;
     v["event"] = "herd_summary".into();

@@ -1,0 +1,285 @@
+//! Soak and flood against a real gentrackd process: paced live cameras (optionally with
+//! 1920x1080 RGB frames) and, on a camera of their own, flood publishers sending lists as fast
+//! as they can. Samples the daemon's resident memory, counts every live list through the
+//! daemon's track lists, then sends SIGTERM and times the exit.
+//!
+//! usage: load --daemon PATH [--cameras N] [--frames] [--fps F] [--secs S] [--flood K]
+//!             [--rss-every SECS]
+
+use clap::Parser;
+use gentrack::sim::{generate, render_frames, Scene};
+use gentrack_wire as wire;
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+const W: usize = 1920;
+const H: usize = 1080;
+
+#[derive(Parser)]
+struct Args {
+    /// The gentrackd binary.
+    #[arg(long)]
+    daemon: std::path::PathBuf,
+    /// Paced live cameras.
+    #[arg(long, default_value_t = 1)]
+    cameras: usize,
+    /// Publish a 1920x1080 RGB frame before every live list.
+    #[arg(long)]
+    frames: bool,
+    /// Frames per second of each live camera.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// How long the live cameras run.
+    #[arg(long, default_value_t = 60)]
+    secs: u64,
+    /// Flood publishers on the camera `flood`, each from its own node.
+    #[arg(long, default_value_t = 0)]
+    flood: usize,
+    /// Print the daemon's memory every this many seconds.
+    #[arg(long, default_value_t = 30)]
+    rss_every: u64,
+}
+
+/// VmRSS and RssAnon of a process, KiB.
+fn rss(pid: u32) -> (u64, u64) {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let get = |k: &str| {
+        s.lines().find_map(|l| l.strip_prefix(k)).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0)
+    };
+    (get("VmRSS:"), get("RssAnon:"))
+}
+
+fn main() {
+    let a = Args::parse();
+    let prefix = format!("gtload{}_", std::process::id());
+    let dir = std::env::temp_dir().join(&prefix);
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut cfg = String::from("stats_interval_ms = 1000\n");
+    for c in 0..a.cameras {
+        cfg += &format!("[[camera]]\nname = \"live{c}\"\n");
+        if a.frames {
+            cfg += "frames = true\nframe_wait_ms = 50\n";
+        }
+    }
+    if a.flood > 0 {
+        cfg += "[[camera]]\nname = \"flood\"\n";
+    }
+    let cfg_path = dir.join("gentrackd.toml");
+    std::fs::write(&cfg_path, cfg).unwrap();
+    let mut daemon = std::process::Command::new(&a.daemon)
+        .arg("--config")
+        .arg(&cfg_path)
+        .arg("--iox-prefix")
+        .arg(&prefix)
+        .env("RUST_LOG", "warn")
+        .spawn()
+        .expect("starting gentrackd");
+    let pid = daemon.id();
+    let lists = (a.secs as f64 * a.fps) as usize;
+    let seq = Arc::new(generate(Scene::Crowd, lists, 1));
+    let frames: Arc<Vec<Vec<u8>>> = Arc::new(if a.frames { render_frames(&seq, 30) } else { Vec::new() });
+    let live_done = Arc::new(AtomicBool::new(false));
+    let flood_stop = Arc::new(AtomicBool::new(false));
+    let flood_sent = Arc::new(AtomicU64::new(0));
+    std::thread::sleep(Duration::from_millis(500));
+    let rss_start = rss(pid);
+    println!("load: gentrackd pid {pid}, {} live camera(s) at {} fps{} for {} s, {} flood publisher(s); RSS at start {} KiB (anon {})", a.cameras, a.fps, if a.frames { " with 1080p frames" } else { "" }, a.secs, a.flood, rss_start.0, rss_start.1);
+
+    let floods: Vec<_> = (0..a.flood)
+        .map(|k| {
+            let (p, stop, sent) = (prefix.clone(), flood_stop.clone(), flood_sent.clone());
+            std::thread::spawn(move || {
+                let node = wire::create_node::<ipc::Service>(&p).unwrap();
+                let svc = wire::Services::open(&node, "flood").unwrap();
+                let dp = svc.detections.publisher_builder().initial_max_slice_len(64).create().unwrap();
+                let dn = svc.detections_event.notifier_builder().create().unwrap();
+                let items: Vec<wire::WireDetection> = (0..16)
+                    .map(|i| wire::WireDetection {
+                        x: 20.0 + 60.0 * i as f64,
+                        y: 100.0 + k as f64,
+                        w: 40.0,
+                        h: 90.0,
+                        score: 0.9,
+                        class_id: 1,
+                        _pad: 0,
+                    })
+                    .collect();
+                let mut id = 1u64;
+                while !stop.load(Ordering::Relaxed) {
+                    let mut s = dp.loan_slice_uninit(items.len()).unwrap().write_from_slice(&items);
+                    *s.user_header_mut() = wire::DetectionListHeader {
+                        frame_id: id,
+                        capture_ns: wire::monotonic_ns(),
+                        image_width: 1920,
+                        image_height: 1080,
+                    };
+                    if s.send().is_ok() {
+                        let _ = dn.notify();
+                        sent.fetch_add(1, Ordering::Relaxed);
+                    }
+                    id += 1;
+                }
+            })
+        })
+        .collect();
+
+    // A consumer per live camera: which of its lists came back, and their latency.
+    let taps: Vec<_> = (0..a.cameras)
+        .map(|c| {
+            let (p, done) = (prefix.clone(), live_done.clone());
+            std::thread::spawn(move || {
+                let node = wire::create_node::<ipc::Service>(&p).unwrap();
+                let svc = wire::Services::open(&node, &format!("live{c}")).unwrap();
+                let mut feed = wire::peer::TrackFeed::new(&svc).unwrap();
+                let mut seen = vec![false; lists + 1];
+                let mut h = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).unwrap();
+                let mut idle = Instant::now();
+                loop {
+                    let n = feed
+                        .receive(&mut |l| {
+                            let id = l.header.frame_id as usize;
+                            if id < seen.len() {
+                                seen[id] = true;
+                            }
+                            h.record(wire::monotonic_ns().saturating_sub(l.header.capture_ns).max(1)).ok();
+                        })
+                        .unwrap();
+                    if n > 0 {
+                        idle = Instant::now();
+                    }
+                    if done.load(Ordering::Relaxed) && idle.elapsed() > Duration::from_secs(2) {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                (seen.iter().filter(|s| **s).count(), h, feed.latest_stats().copied())
+            })
+        })
+        .collect();
+
+    let lives: Vec<_> = (0..a.cameras)
+        .map(|c| {
+            let (p, seq, frames, fps) = (prefix.clone(), seq.clone(), frames.clone(), a.fps);
+            std::thread::spawn(move || {
+                let node = wire::create_node::<ipc::Service>(&p).unwrap();
+                let svc = wire::Services::open(&node, &format!("live{c}")).unwrap();
+                let dp =
+                    svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
+                let dn = svc.detections_event.notifier_builder().create().unwrap();
+                let fp = svc
+                    .frames
+                    .publisher_builder()
+                    .initial_max_slice_len(W * H * 3)
+                    .max_loaned_samples(2)
+                    .create()
+                    .unwrap();
+                let fnote = svc.frames_event.notifier_builder().create().unwrap();
+                let t0 = Instant::now();
+                while svc.detections.dynamic_config().number_of_subscribers() == 0
+                    || svc.tracks.dynamic_config().number_of_subscribers() == 0
+                {
+                    assert!(t0.elapsed() < Duration::from_secs(30), "no daemon");
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                let period = Duration::from_secs_f64(1.0 / fps);
+                let start = Instant::now();
+                for (k, f) in seq.frames.iter().enumerate() {
+                    if let Some(w) = (start + period * k as u32).checked_duration_since(Instant::now()) {
+                        std::thread::sleep(w);
+                    }
+                    let frame_id = k as u64 + 1;
+                    let mut capture_ns = wire::monotonic_ns();
+                    if !frames.is_empty() {
+                        let s = fp.loan_slice_uninit(W * H * 3).unwrap();
+                        let mut s = s.write_from_slice(&frames[k % frames.len()]);
+                        capture_ns = wire::monotonic_ns();
+                        *s.user_header_mut() = wire::FrameHeader {
+                            frame_id,
+                            capture_ns,
+                            width: W as u32,
+                            height: H as u32,
+                            stride: (W * 3) as u32,
+                            pixel_format: wire::WirePixelFormat::Rgb8 as u32,
+                        };
+                        s.send().unwrap();
+                        fnote.notify().unwrap();
+                    }
+                    let s = dp.loan_slice_uninit(f.detections.len()).unwrap();
+                    let mut s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
+                    *s.user_header_mut() = wire::DetectionListHeader {
+                        frame_id,
+                        capture_ns,
+                        image_width: W as u32,
+                        image_height: H as u32,
+                    };
+                    s.send().unwrap();
+                    dn.notify().unwrap();
+                }
+                // Stay until the daemon has read the last lists (they go with the publisher).
+                std::thread::sleep(Duration::from_secs(1));
+            })
+        })
+        .collect();
+
+    let t0 = Instant::now();
+    let (mut rss_max, mut next) = (rss_start, Duration::from_secs(a.rss_every));
+    while lives.iter().any(|l| !l.is_finished()) {
+        std::thread::sleep(Duration::from_millis(200));
+        let r = rss(pid);
+        rss_max = (rss_max.0.max(r.0), rss_max.1.max(r.1));
+        if t0.elapsed() >= next {
+            println!(
+                "load: t={:>5} s gentrackd RSS {} KiB (anon {}), flood lists sent {}",
+                t0.elapsed().as_secs(),
+                r.0,
+                r.1,
+                flood_sent.load(Ordering::Relaxed)
+            );
+            next += Duration::from_secs(a.rss_every);
+        }
+    }
+    for l in lives {
+        l.join().unwrap();
+    }
+    live_done.store(true, Ordering::Relaxed);
+    let results: Vec<_> = taps.into_iter().map(|t| t.join().unwrap()).collect();
+    let rss_end = rss(pid);
+    // SIGTERM while the flood still runs.
+    let sig = Instant::now();
+    rustix::process::kill_process(rustix::process::Pid::from_raw(pid as i32).unwrap(), rustix::process::Signal::TERM)
+        .unwrap();
+    let status = loop {
+        if let Some(s) = daemon.try_wait().unwrap() {
+            break s;
+        }
+        if sig.elapsed() > Duration::from_secs(30) {
+            let _ = daemon.kill();
+            break daemon.wait().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let exit_ms = sig.elapsed().as_secs_f64() * 1000.0;
+    flood_stop.store(true, Ordering::Relaxed);
+    for f in floods {
+        f.join().unwrap();
+    }
+    println!("| camera | lists sent | tracked (seen by a consumer) | daemon received | daemon lost (counted) | e2e p50 us | p99 us | p99.9 us |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (c, (seen, h, st)) in results.iter().enumerate() {
+        let q = |x: f64| h.value_at_quantile(x) as f64 / 1000.0;
+        let (rec, lost) = st.map_or((0, 0), |s| (s.received, s.dropped));
+        println!("| live{c} | {lists} | {seen} | {rec} | {lost} | {:.0} | {:.0} | {:.0} |", q(0.5), q(0.99), q(0.999));
+    }
+    if a.flood > 0 {
+        println!("flood: {} lists sent by {} publishers", flood_sent.load(Ordering::Relaxed), a.flood);
+    }
+    println!(
+        "gentrackd RSS KiB: start {} (anon {}), max {} (anon {}), end {} (anon {}); SIGTERM -> exit {:.0} ms, {status}",
+        rss_start.0, rss_start.1, rss_max.0, rss_max.1, rss_end.0, rss_end.1, exit_ms
+    );
+    wire::remove_prefix_files(&prefix);
+    let _ = std::fs::remove_dir_all(&dir);
+}
