@@ -22,6 +22,7 @@
 
 pub mod appearance;
 pub mod association;
+pub mod camera;
 pub mod eval;
 pub mod fitness;
 pub mod geometry;

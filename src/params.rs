@@ -216,6 +216,14 @@ pub struct Params {
     /// hidden person had missed 7 frames when the pair parted), 30 and more cost
     /// TUD-Stadtmitte 1.2 HOTA (predictions that far out fall on other people's boxes).
     pub group_misses: u32,
+    /// Camera motion (`camera` module): the global image motion from the last frame is
+    /// estimated when at least this many confident tracks (confirmed, matched in the last
+    /// frame) agree on it, and every track, prediction and particle is moved by it before
+    /// association. Fewer targets than this cannot tell the camera's motion from their own:
+    /// at 4 and 6 the six to eight people of TUD-Campus, walking in groups, cost it 2-3.5
+    /// HOTA; at 8 the real runs are level and MOT17 runs with a shaking camera gain 15 HOTA
+    /// (bench/README.md). 0 turns it off.
+    pub camera_min_tracks: u32,
     /// Detections below this confidence are ignored altogether.
     pub min_conf: f64,
     /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the motion
@@ -354,6 +362,7 @@ impl Params {
             group_gate: 3.0,
             group_gate_cone: 0.9,
             group_misses: 10,
+            camera_min_tracks: 8,
             min_conf: 0.0,
             lambda_s: 0.5,
             sigma_h: 0.6,
@@ -527,6 +536,7 @@ impl Params {
         "group_gate",
         "group_gate_cone",
         "group_misses",
+        "camera_min_tracks",
         "min_conf",
         "lambda_s",
         "sigma_h",
@@ -596,6 +606,7 @@ impl Params {
             "group_gate" => self.group_gate = num()?,
             "group_gate_cone" => self.group_gate_cone = num()?,
             "group_misses" => self.group_misses = whole()?,
+            "camera_min_tracks" => self.camera_min_tracks = whole()?,
             "min_conf" => self.min_conf = num()?,
             "lambda_s" => self.lambda_s = num()?,
             "sigma_h" => self.sigma_h = num()?,

@@ -117,6 +117,21 @@ impl Track {
         };
     }
 
+    /// Moves everything the track remembers in image coordinates into the next frame's image
+    /// (see the `camera` module): its state, velocity, last detection, match history and
+    /// particles, so that its measured velocity stays its own motion, not the camera's.
+    pub fn warp(&mut self, w: &crate::camera::Warp) {
+        self.x = w.state(&self.x);
+        self.v = w.velocity(&self.v);
+        self.last_det = w.state(&self.last_det);
+        for h in self.history.iter_mut() {
+            h.1 = w.state(&h.1);
+        }
+        for q in self.particles.iter_mut() {
+            *q = w.state(q);
+        }
+    }
+
     /// The current box.
     pub fn bbox(&self) -> Bbox {
         Bbox::from_state(&self.x)

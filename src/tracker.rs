@@ -258,10 +258,24 @@ impl Tracker {
             _ => self.prepare(input.frame, image, fan),
         };
         self.generation += 1;
-        let Prepared { predicted, plans, .. } = prepared;
+        let Prepared { mut predicted, mut plans, .. } = prepared;
         let p = self.params.clone();
         self.frames_seen += 1;
         let (dets, rejected) = filter_detections(input.detections, p.min_conf);
+
+        // 1b. The camera's motion since the last frame, from the confident tracks'
+        // predictions to these detections, moves every track, prediction and particle.
+        if let Some(w) = self.camera_motion(&predicted, &dets) {
+            for (i, t) in self.tracks.iter_mut().enumerate() {
+                t.warp(&w);
+                predicted[i] = w.state(&predicted[i]);
+                let plan = &mut plans[i];
+                plan.gbest = w.state(&plan.gbest);
+                for q in plan.particles.iter_mut() {
+                    *q = w.state(q);
+                }
+            }
+        }
         let layout = p.hog_layout();
         let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
 
@@ -399,6 +413,26 @@ impl Tracker {
         }
         out.sort_by_key(|o| o.id);
         StepOutput { tracks: out, rejected }
+    }
+}
+
+impl Tracker {
+    /// The camera's motion from the last frame to this one (see the `camera` module), from
+    /// the tracks confirmed and matched in the last frame.
+    fn camera_motion(&self, predicted: &[State], dets: &[Detection]) -> Option<crate::camera::Warp> {
+        let min = self.params.camera_min_tracks as usize;
+        if min == 0 {
+            return None;
+        }
+        let confident: Vec<Bbox> = self
+            .tracks
+            .iter()
+            .zip(predicted)
+            .filter(|(t, _)| t.hits >= self.params.min_hits && t.misses == 0)
+            .map(|(_, x)| Bbox::from_state(x))
+            .collect();
+        let boxes: Vec<Bbox> = dets.iter().map(|d| d.bbox).collect();
+        crate::camera::estimate(&confident, &boxes, min)
     }
 }
 

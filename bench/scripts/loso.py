@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""The rule for keeping rules: a parameter value (a rule switched on, a value changed) stays
+only if it raises the mean HOTA over every run of the suite AND passes leave-one-sequence-out:
+for each sequence (all of its detectors), the value chosen on the other sequences alone must
+not lower that sequence's mean HOTA against the baseline.
+
+usage: loso.py NAME BASE V1 [V2 ...] [--variant super] [--seeds 0,1] [--set OTHER=VALUE ...] [--moving]
+  e.g. loso.py birth_containment 0 0.7     (the rule off, and on at its default)
+
+Prints the per-sequence mean HOTA of every value, the value chosen with each sequence held out
+and what it does to that sequence, and the verdict. Exit status 0 when the best value over all
+runs is not the baseline and passes leave-one-sequence-out, 1 otherwise (keep the baseline)."""
+import argparse, sys
+import runs
+
+ap = argparse.ArgumentParser()
+ap.add_argument('name')
+ap.add_argument('base')
+ap.add_argument('values', nargs='+')
+ap.add_argument('--variant', default='super')
+ap.add_argument('--seeds', default='0')
+ap.add_argument('--set', action='append', default=[])
+ap.add_argument('--moving', action='store_true',
+                help='add the moving-camera runs: MOT17-02/04/09 x 3 detectors panned, zoomed and shaken (runs.augmented)')
+a = ap.parse_args()
+suite = list(runs.RUNS)
+if a.moving:
+    import tempfile
+    tmp = tempfile.mkdtemp()
+    suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+seeds = [int(s) for s in a.seeds.split(',')]
+values = [a.base] + a.values
+seqs = sorted({r.seq for r in suite})
+
+# HOTA[value][run] averaged over seeds.
+hota = {}
+for v in values:
+    acc = {}
+    for s in seeds:
+        for name, m in runs.evaluate(suite, variant=a.variant, seed=s, sets=a.set + [f'{a.name}={v}']).items():
+            acc[name] = acc.get(name, 0.0) + m['HOTA'] / len(seeds)
+    hota[v] = acc
+
+def seq_mean(v, seq):
+    ms = [h for n, h in hota[v].items() if n.split('.')[0] == seq]
+    return sum(ms) / len(ms)
+
+def mean_over(v, seq_list):
+    # Mean over runs (each run weighs the same) of the given sequences.
+    ms = [h for n, h in hota[v].items() if n.split('.')[0] in seq_list]
+    return sum(ms) / len(ms)
+
+print(f'{a.name}: mean HOTA per sequence (runs averaged), seeds {a.seeds}')
+print('| value | ' + ' | '.join(seqs) + ' | all runs |')
+print('|---' * (len(seqs) + 2) + '|')
+for v in values:
+    print(f'| {v} | ' + ' | '.join(f'{seq_mean(v, s):.2f}' for s in seqs) + f' | {mean_over(v, seqs):.2f} |')
+best = max(values, key=lambda v: mean_over(v, seqs))
+print(f'\nbest over all runs: {best} ({mean_over(best, seqs):.2f} vs baseline {mean_over(a.base, seqs):.2f})')
+ok = best != a.base and mean_over(best, seqs) > mean_over(a.base, seqs)
+for held in seqs:
+    rest = [s for s in seqs if s != held]
+    chosen = max(values, key=lambda v: mean_over(v, rest))
+    d = seq_mean(chosen, held) - seq_mean(a.base, held)
+    verdict = 'ok' if d >= 0 else 'LOWERS it'
+    ok = ok and d >= 0
+    print(f'held out {held}: chosen {chosen}, {held} {seq_mean(a.base, held):.2f} -> {seq_mean(chosen, held):.2f} ({d:+.2f}) {verdict}')
+print(f"\nverdict: {'keep ' + best if ok else 'keep the baseline ' + a.base}")
+sys.exit(0 if ok else 1)

@@ -1,0 +1,237 @@
+//! Camera motion: the global image motion from one frame to the next (a pan, a shake, a zoom),
+//! estimated from the tracks' predictions and this frame's detections before association, and
+//! applied to every track. A moving camera shifts every target at once; without this each
+//! track's gate meets that shift alone, and a hidden target's track stays where the camera
+//! left it.
+//!
+//! The model is a similarity without rotation: `u' = s u + du`, `v' = s v + dv`, sizes times
+//! `s`. Estimation is a consensus, then a least-squares fit:
+//! 1. every confident track (confirmed, matched last frame) pairs with the detections of a
+//!    similar size near its prediction, and each pair votes for its displacement in a grid of
+//!    cells of `TOLERANCE` median box widths; the cell (with its eight neighbours) voted for by
+//!    the most tracks wins, so the targets' own motions, false detections and wrong pairs do
+//!    not move the estimate;
+//! 2. each track whose pair lies within `TOLERANCE` of its own box width of the winning
+//!    displacement is an inlier; with at least `min_inliers` of them, the similarity is fitted
+//!    to the inliers by least squares, twice, the second time without pairs more than
+//!    `TOLERANCE` off the first fit.
+//!
+//! With a still camera the fit is the mean prediction error of the inliers, and a fit within
+//! `DEADBAND` is not applied. A smooth pan is mostly carried by the tracks' velocities already;
+//! what this adds is a camera that jumps (a hand-held or vehicle camera, a bump): on MOT17
+//! runs shaken that way HOTA 31.4 -> 46.3, with the real runs level (bench/README.md).
+
+use crate::geometry::{Bbox, State};
+
+/// A detection may vote for a track if its centre is within this many of the track's box
+/// heights of the prediction: a camera moving that far in one frame blurs the image anyway.
+pub const SEARCH: f64 = 1.5;
+/// Agreement of a pair with the consensus, in box widths: pedestrians' own prediction errors
+/// are a few tenths of a width, a wrong pair usually more.
+pub const TOLERANCE: f64 = 0.25;
+/// Sizes of a pair may differ by at most this ratio (a zoom changes them by a few per cent a
+/// frame; another target nearby is often of another size).
+pub const SIZE_RATIO: f64 = 1.5;
+/// The scale a fit may report per frame; beyond it the fit is taken for noise.
+pub const MAX_SCALE_STEP: f64 = 0.1;
+/// A fit that moves the inliers by less than this many of their box widths (mean) is taken
+/// for a still camera and not applied: on still cameras the targets' own prediction errors
+/// agree this much now and then (a group walking together), and moving every track by them,
+/// hidden ones included, cost MOT17-02 and TUD-Campus 1-3.5 HOTA; 0.05 still cost 0.4, 0.1
+/// nothing measurable (bench/README.md). A shaking camera moves far more.
+pub const DEADBAND: f64 = 0.1;
+
+/// A similarity without rotation, from the previous frame's image to this one's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Warp {
+    /// Scale about the image origin.
+    pub s: f64,
+    /// Translation after scaling, pixels.
+    pub du: f64,
+    /// Translation after scaling, pixels.
+    pub dv: f64,
+}
+
+impl Warp {
+    /// No motion.
+    pub const IDENTITY: Warp = Warp { s: 1.0, du: 0.0, dv: 0.0 };
+
+    /// A state (centre and size) moved into this frame's image.
+    pub fn state(&self, x: &State) -> State {
+        State::new(self.s * x[0] + self.du, self.s * x[1] + self.dv, self.s * x[2], self.s * x[3])
+    }
+
+    /// A velocity (per frame, of centre and size) in this frame's image: scaled.
+    pub fn velocity(&self, v: &State) -> State {
+        v * self.s
+    }
+}
+
+/// Estimates the camera's motion from the predicted boxes of confident tracks to this frame's
+/// detections; `None` when fewer than `min_inliers` tracks agree (too few targets to tell the
+/// camera's motion from theirs).
+pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option<Warp> {
+    if min_inliers == 0 || predicted.len() < min_inliers || dets.len() < min_inliers {
+        return None;
+    }
+    // 1. Candidate pairs (track, displacement).
+    let mut cands: Vec<(usize, f64, f64)> = Vec::new();
+    for (i, p) in predicted.iter().enumerate() {
+        let reach = SEARCH * p.h;
+        for d in dets {
+            let (du, dv) = (d.u - p.u, d.v - p.v);
+            let similar = |a: f64, b: f64| a <= b * SIZE_RATIO && b <= a * SIZE_RATIO;
+            if du.abs() < reach && dv.abs() < reach && similar(d.w, p.w) && similar(d.h, p.h) {
+                cands.push((i, du, dv));
+            }
+        }
+    }
+    if cands.is_empty() {
+        return None;
+    }
+    let mut widths: Vec<f64> = predicted.iter().map(|b| b.w).collect();
+    widths.sort_by(f64::total_cmp);
+    let cell = (TOLERANCE * widths[widths.len() / 2]).max(1e-6);
+    // Votes: one per track and cell, counted in sorted order (deterministic ties).
+    let key = |du: f64, dv: f64| ((du / cell).floor() as i64, (dv / cell).floor() as i64);
+    let mut votes: Vec<((i64, i64), usize)> = cands.iter().map(|&(i, du, dv)| (key(du, dv), i)).collect();
+    votes.sort_unstable();
+    votes.dedup();
+    let mut cells: Vec<((i64, i64), usize)> = Vec::new();
+    for (k, _) in &votes {
+        match cells.last_mut() {
+            Some((last, n)) if last == k => *n += 1,
+            _ => cells.push((*k, 1)),
+        }
+    }
+    let count = |k: (i64, i64)| cells.binary_search_by(|c| c.0.cmp(&k)).map_or(0, |at| cells[at].1);
+    let support = |k: (i64, i64)| {
+        (-1..=1).flat_map(|a| (-1..=1).map(move |b| (a, b))).map(|(a, b)| count((k.0 + a, k.1 + b))).sum::<usize>()
+    };
+    let (best, _) = cells.iter().map(|c| (c.0, support(c.0))).max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0)))?;
+    // The consensus displacement: the mean of the pairs in the winning 3 x 3 cells.
+    let near = |du: f64, dv: f64| {
+        let k = key(du, dv);
+        (k.0 - best.0).abs() <= 1 && (k.1 - best.1).abs() <= 1
+    };
+    let (mut su, mut sv, mut n) = (0.0, 0.0, 0.0);
+    for &(_, du, dv) in cands.iter().filter(|c| near(c.1, c.2)) {
+        su += du;
+        sv += dv;
+        n += 1.0;
+    }
+    let (hu, hv) = (su / n, sv / n);
+    // 2. Inliers: per track, its pair closest to the consensus, if within tolerance.
+    let mut inliers: Vec<(Bbox, Bbox)> = Vec::new();
+    let mut k = 0;
+    while k < cands.len() {
+        let i = cands[k].0;
+        let mut best_pair: Option<(f64, f64, f64)> = None;
+        while k < cands.len() && cands[k].0 == i {
+            let (_, du, dv) = cands[k];
+            let e = ((du - hu).powi(2) + (dv - hv).powi(2)).sqrt();
+            if best_pair.map_or(true, |b| e < b.0) {
+                best_pair = Some((e, du, dv));
+            }
+            k += 1;
+        }
+        let p = predicted[i];
+        if let Some((_, du, dv)) = best_pair.filter(|b| b.0 <= TOLERANCE * p.w) {
+            inliers.push((p, Bbox { u: p.u + du, v: p.v + dv, ..p }));
+        }
+    }
+    if inliers.len() < min_inliers {
+        return None;
+    }
+    let w = fit(&inliers);
+    // Refit without the pairs the first fit leaves far off.
+    let kept: Vec<(Bbox, Bbox)> = inliers
+        .iter()
+        .copied()
+        .filter(|(p, d)| {
+            let q = w.state(&p.state());
+            ((q[0] - d.u).powi(2) + (q[1] - d.v).powi(2)).sqrt() <= TOLERANCE * p.w
+        })
+        .collect();
+    if kept.len() < min_inliers {
+        return None;
+    }
+    let w = fit(&kept);
+    // A still camera: the fit moves the targets less than their own prediction errors do.
+    let moved = kept
+        .iter()
+        .map(|(p, _)| {
+            let q = w.state(&p.state());
+            ((q[0] - p.u).powi(2) + (q[1] - p.v).powi(2)).sqrt() / p.w
+        })
+        .sum::<f64>()
+        / kept.len() as f64;
+    (moved >= DEADBAND).then_some(w)
+}
+
+/// Least-squares similarity from the pairs' centres: the scale from their spread about the
+/// mean (1 when they are too close together to tell, and within `MAX_SCALE_STEP`), then the
+/// translation that maps the mean onto the mean.
+fn fit(pairs: &[(Bbox, Bbox)]) -> Warp {
+    let n = pairs.len() as f64;
+    let (pu, pv) = (pairs.iter().map(|p| p.0.u).sum::<f64>() / n, pairs.iter().map(|p| p.0.v).sum::<f64>() / n);
+    let (du, dv) = (pairs.iter().map(|p| p.1.u).sum::<f64>() / n, pairs.iter().map(|p| p.1.v).sum::<f64>() / n);
+    let (mut cross, mut spread, mut size) = (0.0, 0.0, 0.0);
+    for (p, d) in pairs {
+        let (au, av) = (p.u - pu, p.v - pv);
+        cross += au * (d.u - du) + av * (d.v - dv);
+        spread += au * au + av * av;
+        size += p.w * p.w;
+    }
+    // Targets spread over less than a few box widths say nothing reliable about scale.
+    let s = if spread > 4.0 * size { (cross / spread).clamp(1.0 - MAX_SCALE_STEP, 1.0 + MAX_SCALE_STEP) } else { 1.0 };
+    Warp { s, du: du - s * pu, dv: dv - s * pv }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid() -> Vec<Bbox> {
+        (0..12)
+            .map(|k| Bbox { u: 100.0 + 150.0 * (k % 4) as f64, v: 200.0 + 200.0 * (k / 4) as f64, w: 40.0, h: 100.0 })
+            .collect()
+    }
+
+    #[test]
+    fn a_pan_is_found_despite_wrong_and_missing_detections() {
+        let pred = grid();
+        let mut dets: Vec<Bbox> = pred.iter().map(|b| Bbox { u: b.u + 23.0, v: b.v - 7.0, ..*b }).collect();
+        dets.truncate(9); // three targets undetected
+        dets.push(Bbox { u: 130.0, v: 190.0, w: 40.0, h: 100.0 }); // a false detection near one
+        let w = estimate(&pred, &dets, 3).unwrap();
+        assert!((w.s - 1.0).abs() < 1e-9 && (w.du - 23.0).abs() < 1e-9 && (w.dv + 7.0).abs() < 1e-9, "{w:?}");
+    }
+
+    #[test]
+    fn a_zoom_is_found() {
+        let pred = grid();
+        let truth = Warp { s: 1.04, du: -12.0, dv: -9.0 };
+        let dets: Vec<Bbox> = pred.iter().map(|b| Bbox::from_state(&truth.state(&b.state()))).collect();
+        let w = estimate(&pred, &dets, 3).unwrap();
+        assert!((w.s - truth.s).abs() < 1e-9 && (w.du - truth.du).abs() < 1e-6, "{w:?}");
+    }
+
+    #[test]
+    fn too_few_tracks_or_no_agreement_give_nothing() {
+        let pred = grid();
+        assert_eq!(estimate(&pred[..2], &pred, 3), None);
+        assert_eq!(estimate(&pred, &pred, 0), None);
+        // Every detection far from every prediction.
+        let far: Vec<Bbox> = pred.iter().map(|b| Bbox { u: b.u + 1000.0, ..*b }).collect();
+        assert_eq!(estimate(&pred, &far, 3), None);
+    }
+
+    #[test]
+    fn a_still_camera_or_a_small_shift_gives_nothing() {
+        let pred = grid();
+        assert_eq!(estimate(&pred, &pred, 3), None);
+        let nudged: Vec<Bbox> = pred.iter().map(|b| Bbox { u: b.u + 0.05 * b.w, ..*b }).collect();
+        assert_eq!(estimate(&pred, &nudged, 3), None, "within the dead band");
+    }
+}
