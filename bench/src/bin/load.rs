@@ -246,6 +246,18 @@ fn main() {
     }
     live_done.store(true, Ordering::Relaxed);
     let results: Vec<_> = taps.into_iter().map(|t| t.join().unwrap()).collect();
+    // The flood camera's own books, from its latest stats snapshot.
+    let flood_stats = (a.flood > 0).then(|| {
+        let node = wire::create_node::<ipc::Service>(&prefix).unwrap();
+        let svc = wire::Services::open(&node, "flood").unwrap();
+        let sub = svc.stats.subscriber_builder().create().unwrap();
+        std::thread::sleep(Duration::from_millis(1100));
+        let mut last = None;
+        while let Some(s) = sub.receive().unwrap() {
+            last = Some(*s.payload());
+        }
+        last
+    });
     let rss_end = rss(pid);
     // SIGTERM while the flood still runs.
     let sig = Instant::now();
@@ -275,6 +287,13 @@ fn main() {
     }
     if a.flood > 0 {
         println!("flood: {} lists sent by {} publishers", flood_sent.load(Ordering::Relaxed), a.flood);
+        if let Some(Some(st)) = flood_stats {
+            let r = &st.rejections;
+            println!(
+                "flood camera (its daemon's books): received {}, tracked {}, lost on the way {} (frame ids skipped), dropped from the full queue {}, from the other detectors {}",
+                st.received, st.frames, r.frame_gap, r.queue_overflow, r.foreign_detector
+            );
+        }
     }
     println!(
         "gentrackd RSS KiB: start {} (anon {}), max {} (anon {}), end {} (anon {}); SIGTERM -> exit {:.0} ms, {status}",

@@ -1,0 +1,69 @@
+#!/usr/bin/env python3
+"""The rule for keeping rules, applied to a set of rules together: starting from the defaults,
+each round judges every remaining rule against its off value in the current context (the mean
+HOTA over every run of the suite, and leave-one-sequence-out as in loso.py) and turns off the
+one whose removal raises the mean most among those that fail; it stops when every remaining
+rule passes. Rules interact, so one at a time against the defaults is not enough.
+
+usage: prune.py [--seeds 0,1] [--moving] NAME=OFF [NAME=OFF ...]
+  e.g. prune.py birth_containment=0 group_containment=0 size_smoothing=0"""
+import argparse, tempfile
+import runs
+
+ap = argparse.ArgumentParser()
+ap.add_argument('rules', nargs='+')
+ap.add_argument('--seeds', default='0,1')
+ap.add_argument('--moving', action='store_true')
+a = ap.parse_args()
+seeds = [int(s) for s in a.seeds.split(',')]
+suite = list(runs.RUNS)
+if a.moving:
+    tmp = tempfile.mkdtemp()
+    suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+seqs = sorted({r.seq for r in suite})
+cache = {}
+
+def hota(sets):
+    key = tuple(sorted(sets))
+    if key not in cache:
+        acc = {}
+        for s in seeds:
+            for n, m in runs.evaluate(suite, seed=s, sets=list(sets)).items():
+                acc[n] = acc.get(n, 0.0) + m['HOTA'] / len(seeds)
+        cache[key] = acc
+    return cache[key]
+
+def mean(h, among=None):
+    v = [x for n, x in h.items() if among is None or n.split('.')[0] in among]
+    return sum(v) / len(v)
+
+off = dict(r.split('=') for r in a.rules)
+removed = []
+while True:
+    ctx = [f'{k}={v}' for k, v in off.items() if k in removed]
+    on_h = hota(ctx)
+    verdicts = []
+    for name in off:
+        if name in removed:
+            continue
+        off_h = hota(ctx + [f'{name}={off[name]}'])
+        gain = mean(on_h) - mean(off_h)
+        loso = []
+        for held in seqs:
+            rest = [s for s in seqs if s != held]
+            keep = mean(on_h, rest) > mean(off_h, rest)
+            chosen, other = (on_h, off_h) if keep else (off_h, on_h)
+            # The rule is judged against being off: with `held` unseen, does the choice lower it?
+            loso.append((held, mean(chosen, [held]) - mean(off_h, [held])))
+        ok = gain > 0 and all(d >= 0 for _, d in loso)
+        verdicts.append((name, gain, ok, loso))
+        bad = ', '.join(f'{h} {d:+.2f}' for h, d in loso if d < 0)
+        print(f"  {name}: on {mean(on_h):.2f} vs off {mean(off_h):.2f} ({gain:+.2f}) {'passes' if ok else 'FAILS'}{' (held out: ' + bad + ')' if bad else ''}")
+    failing = [v for v in verdicts if not v[2]]
+    print(f"context off: {', '.join(removed) or 'none'}; mean {mean(on_h):.2f}")
+    if not failing:
+        break
+    worst = min(failing, key=lambda v: v[1])
+    print(f"-> turn off {worst[0]}\n")
+    removed.append(worst[0])
+print(f"\nkept: {', '.join(n for n in off if n not in removed) or 'none'}; turned off: {', '.join(removed) or 'none'}")
