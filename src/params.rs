@@ -124,16 +124,6 @@ pub struct Params {
     /// Share of the measured size velocity (dw, dh) that is kept. Partly occluded detections
     /// shrink and grow from frame to frame, so extrapolating size over a gap mostly adds error.
     pub size_velocity: f64,
-    /// Share of the previous size (w, h) a matched track keeps, once it has two earlier
-    /// matches: its size is a running mean of the detections' sizes, not the last one (eq. 22
-    /// takes the whole detection, 0 here). Detectors' box sizes jitter far more from frame to
-    /// frame than people or cows change size, and a partial or merged box then becomes the
-    /// shape every particle is drawn around. Position and velocity still follow the detection.
-    /// 0.5, over 0 (bench/README.md): weak detections (7 sets, 4 seeds) 73.26 -> 74.53 HOTA,
-    /// rendered scenes with frames Super +1.1 / +0.8, TUD-Stadtmitte +2.8, MOT17 -0.1 (its
-    /// moving-camera MOT17-05 -0.5, whose sizes do change fast), TUD-Campus -2.1 (one
-    /// crossing of two people inside one box); 0.6 and up cost MOT17 more.
-    pub size_smoothing: f64,
     /// lambda_p: weight of the particle motion cost in eq. 21.
     pub lambda_p: f64,
     /// lambda_d: weight of the detection confidence in eq. 21.
@@ -160,16 +150,6 @@ pub struct Params {
     pub unmatched_cost: f64,
     /// Minimum detection confidence for a detection to start a new track.
     pub new_track_conf: f64,
-    /// No new track starts from a detection that has at least this share of its area inside
-    /// the box of a bigger present track (see `present_misses`): such a box is nearly always
-    /// a second, partial detection of that target (legs, a head, half of a merged pair), or
-    /// the visible part of one whose whole box the detector missed, and a track born on it
-    /// takes the target's id at the next crossing. 0 turns the rule off. 0.7
-    /// (bench/README.md; with matched tracks only): TUD-Campus 16-seed mean HOTA +2.6, MOT17
-    /// -0.04, the weak-detection sets and the rendered scenes with frames level (within
-    /// 0.05); lower shares gain more on TUD and start costing MOT17-05. An overlap by IoU
-    /// cannot tell this apart: a partial box has a low IoU with the whole one.
-    pub birth_containment: f64,
     /// A matched detection that holds at least this share of the predicted box of another
     /// present track left unmatched in the same frame is a box of a group: two targets seen
     /// as one (crossing people, cows side by side). The matched track moves to it but keeps
@@ -182,12 +162,10 @@ pub struct Params {
     /// +0.4 / +0.6, a barn -0.9, degraded MOT17 -1.0 to +1.1). 0.5 and 0.9 measure the same
     /// within 0.1.
     pub group_containment: f64,
-    /// A confirmed track (`min_hits` matches) counts as present for the rules that ask
-    /// whether a target is there although its detection is not (`birth_containment`,
-    /// `group_containment`) until it has missed more than this many frames in a row, this
-    /// one included: a target hidden for a frame or two is still where it was. 0 counts only
-    /// tracks matched in the frame. 3 (bench/README.md): for `birth_containment` alone, 0 / 1
-    /// / 2 / 3 gave TUD-Campus 16-seed means 48.20 / 48.55 / 48.85 / 48.86, MOT17 level.
+    /// A confirmed track (`min_hits` matches) counts as present for `group_containment`
+    /// (whether a target is there although its detection is not) until it has missed more
+    /// than this many frames in a row, this one included: a target hidden for a frame or two
+    /// is still where it was. 0 counts only tracks matched in the frame.
     pub present_misses: u32,
     /// A track's gate (`motion_gate`) grows by this many missed frames' worth (`gate_growth`)
     /// for each frame in a row its match was a box of a group (a detection holding
@@ -289,12 +267,6 @@ pub struct Params {
     /// any of them and still gains on TUD (16 seeds: Campus +1.3, Stadtmitte +0.3). 1 reports
     /// every weak track up to `report_weak_frames` (bench/README.md).
     pub report_innovation: f64,
-    /// Output policy: the box reported for a matched track is the detection moved this share
-    /// of the way towards the motion model's prediction (a fixed-gain filter, once the track
-    /// has two earlier matches), which evens out detection jitter; the state's position stays
-    /// the detection's (eq. 22). 0 reports the detection. 0.3: sim scenes +2.3 HOTA, TUD +0.5, MOT17
-    /// level; 0.4 and up cost MOT17-05 (a moving camera at 14 fps) more than they gain.
-    pub report_smoothing: f64,
     /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range (the diagonal).
     pub nei_expand: f64,
     /// sigma_s: step of the neighbour adjustment (eq. 31), applied every weak frame, so it
@@ -347,7 +319,6 @@ impl Params {
             v_max: 0.25,
             velocity_window: 10,
             size_velocity: 0.0,
-            size_smoothing: 0.5,
             lambda_p: 0.6,
             lambda_d: 0.2,
             lambda_h: 0.2,
@@ -356,7 +327,6 @@ impl Params {
             gate_adapt: 0.0,
             unmatched_cost: 1.0,
             new_track_conf: 0.5,
-            birth_containment: 0.7,
             group_containment: 0.7,
             present_misses: 3,
             group_gate: 3.0,
@@ -379,13 +349,35 @@ impl Params {
             border_age_step: 2,
             report_weak_frames: 5,
             report_innovation: 0.03,
-            report_smoothing: 0.3,
             nei_expand: 2.0,
             sigma_s: 0.005,
             template_keep: 0.7,
             hog_cells: (4, 8),
             hog_bins: 9,
             hog_samples: 2,
+        }
+    }
+
+    /// The paper's own tracker for `variant`, with every term of Section II as written and
+    /// none of this project's additions: weak tracks follow the swarm's best (eq. 24,
+    /// `follow_best` 1), social fitness with its velocity share (eq. 29, `xi_p` 0.5), the match
+    /// taking the whole detection (eq. 22), the velocity from the
+    /// last match alone (`velocity_window` 1) with the size velocity kept, the template
+    /// replaced at every match, every weak track reported, and no rules for groups or camera
+    /// motion. Values the paper leaves open keep their defaults. For the side
+    /// by side table in bench/README.md, which shows what each deviation buys.
+    pub fn paper(variant: Variant) -> Self {
+        Params {
+            follow_best: 1.0,
+            xi_p: 0.5,
+            velocity_window: 1,
+            size_velocity: 1.0,
+            template_keep: 0.0,
+            report_innovation: 1.0,
+            group_containment: 0.0,
+            group_gate: 0.0,
+            camera_min_tracks: 0,
+            ..Params::for_variant(variant)
         }
     }
 
@@ -412,7 +404,6 @@ impl Params {
             ("lambda_h", self.lambda_h),
             ("motion_gate", self.motion_gate),
             ("new_track_conf", self.new_track_conf),
-            ("birth_containment", self.birth_containment),
             ("group_containment", self.group_containment),
             ("min_conf", self.min_conf),
             ("lambda_s", self.lambda_s),
@@ -424,7 +415,6 @@ impl Params {
             ("follow_best", self.follow_best),
             ("sigma_s", self.sigma_s),
             ("size_velocity", self.size_velocity),
-            ("size_smoothing", self.size_smoothing),
             ("group_gate_cone", self.group_gate_cone),
             ("report_innovation", self.report_innovation),
         ];
@@ -432,9 +422,6 @@ impl Params {
             if !(0.0..=1.0).contains(&v) {
                 return err(f, format!("{v} is not in [0, 1]"));
             }
-        }
-        if !(0.0..1.0).contains(&self.report_smoothing) {
-            return err("report_smoothing", format!("{} is not in [0, 1)", self.report_smoothing));
         }
         if !(0.0..1.0).contains(&self.template_keep) {
             return err("template_keep", format!("{} is not in [0, 1)", self.template_keep));
@@ -521,7 +508,6 @@ impl Params {
         "v_max",
         "velocity_window",
         "size_velocity",
-        "size_smoothing",
         "lambda_p",
         "lambda_d",
         "lambda_h",
@@ -530,7 +516,6 @@ impl Params {
         "gate_adapt",
         "unmatched_cost",
         "new_track_conf",
-        "birth_containment",
         "group_containment",
         "present_misses",
         "group_gate",
@@ -553,7 +538,6 @@ impl Params {
         "border_age_step",
         "report_weak_frames",
         "report_innovation",
-        "report_smoothing",
         "nei_expand",
         "sigma_s",
         "template_keep",
@@ -591,7 +575,6 @@ impl Params {
             "v_max" => self.v_max = num()?,
             "velocity_window" => self.velocity_window = whole()? as usize,
             "size_velocity" => self.size_velocity = num()?,
-            "size_smoothing" => self.size_smoothing = num()?,
             "lambda_p" => self.lambda_p = num()?,
             "lambda_d" => self.lambda_d = num()?,
             "lambda_h" => self.lambda_h = num()?,
@@ -600,7 +583,6 @@ impl Params {
             "gate_adapt" => self.gate_adapt = num()?,
             "unmatched_cost" => self.unmatched_cost = num()?,
             "new_track_conf" => self.new_track_conf = num()?,
-            "birth_containment" => self.birth_containment = num()?,
             "group_containment" => self.group_containment = num()?,
             "present_misses" => self.present_misses = whole()?,
             "group_gate" => self.group_gate = num()?,
@@ -623,7 +605,6 @@ impl Params {
             "border_age_step" => self.border_age_step = whole()?,
             "report_weak_frames" => self.report_weak_frames = whole()?,
             "report_innovation" => self.report_innovation = num()?,
-            "report_smoothing" => self.report_smoothing = num()?,
             "nei_expand" => self.nei_expand = num()?,
             "sigma_s" => self.sigma_s = num()?,
             "template_keep" => self.template_keep = num()?,

@@ -57,8 +57,6 @@ pub struct Track {
     pub recovered: bool,
     /// Running mean of the motion cost at this track's matches (see `Params::gate_adapt`).
     pub innovation: f64,
-    /// The box to report this frame when it is not the state's (see `Params::report_smoothing`).
-    pub shown: Option<State>,
 }
 
 /// Weight of the newest match in the running innovation mean.
@@ -88,7 +86,6 @@ impl Track {
             particles: Vec::new(),
             recovered: false,
             innovation: 0.0,
-            shown: None,
         }
     }
 
@@ -137,14 +134,7 @@ impl Track {
         Bbox::from_state(&self.x)
     }
 
-    /// The box to report: the state's, or after a match the smoothed one.
-    pub fn shown_bbox(&self) -> Bbox {
-        Bbox::from_state(self.shown.as_ref().unwrap_or(&self.x))
-    }
-
-    /// A match (eq. 22): the state becomes the detection, except that once the track has two
-    /// earlier matches it keeps `Params::size_smoothing` of its previous size; penalty and age
-    /// reset. The measured velocity is the displacement since the last match per frame,
+    /// A match (eq. 22): the state becomes the detection; penalty and age reset. The measured velocity is the displacement since the last match per frame,
     /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped. A box of a
     /// group (`in_group`, see `Params::group_containment`) moves the track but leaves its
     /// velocity and the matches it is measured from as they were: the group's box moves as a
@@ -163,11 +153,7 @@ impl Track {
             self.v = clamp(&v, &(axis_scale(det) * p.v_max));
             self.history.push_back((self.steps, d));
         }
-        let keep = if self.hits >= 2 { p.size_smoothing } else { 0.0 };
-        let (w, h) = (self.x[2], self.x[3]);
         self.x = d;
-        self.x[2] += keep * (w - d[2]);
-        self.x[3] += keep * (h - d[3]);
         self.last_det = d;
         self.pen = 0.0;
         self.age = 0;
@@ -282,20 +268,6 @@ mod tests {
         }
         t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
         assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
-    }
-
-    #[test]
-    fn a_matched_size_keeps_its_share_of_the_old_one_after_two_matches() {
-        let p = Params { size_smoothing: 0.25, ..Params::default() };
-        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
-        t.strong(&Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
-        let det = Bbox::from_tlwh(4.0, 0.0, 20.0, 40.0);
-        t.strong(&det, 0.9, 1, false, &p);
-        assert_eq!((t.x[0], t.x[1]), (det.state()[0], det.state()[1]), "the centre is the detection's");
-        assert!((t.x[2] - 17.5).abs() < 1e-12 && (t.x[3] - 35.0).abs() < 1e-12, "{:?}", t.x);
-        let mut young = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
-        young.strong(&det, 0.9, 1, false, &p);
-        assert_eq!(young.x, det.state(), "a young track takes the whole detection");
     }
 
     #[test]

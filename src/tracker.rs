@@ -40,9 +40,8 @@ pub struct FrameInput<'a> {
 pub struct TrackOutput {
     /// Stable id, from 1.
     pub id: u64,
-    /// Reported box: for strong tracks the matched detection with the track's running-mean size
-    /// (`Params::size_smoothing`), moved `report_smoothing` of the way towards the motion
-    /// model's prediction; for weak ones the motion model's estimate
+    /// Reported box: for strong tracks the matched detection (eq. 22); for weak ones the motion
+    /// model's estimate
     /// (moved towards the swarm's best only with `Params::follow_best` above 0, and by the
     /// neighbours in Super).
     pub bbox: Bbox,
@@ -300,7 +299,6 @@ impl Tracker {
             if p.particle_init == ParticleInit::FromParticles {
                 t.particles = plans[i].particles.clone();
             }
-            t.shown = None;
             match matched[i] {
                 Some((di, motion)) => {
                     let d = &dets[di];
@@ -308,9 +306,6 @@ impl Tracker {
                     let hidden_for = groups[i].unwrap_or(u32::MAX);
                     t.group_run = if hidden_for <= p.group_misses { t.group_run + 1 } else { 0 };
                     t.strong(&d.bbox, d.score, d.class_id, hidden_for <= p.present_misses, &p);
-                    if p.report_smoothing > 0.0 && t.hits > 2 {
-                        t.shown = Some(t.x + (predicted[i] - t.x) * p.report_smoothing);
-                    }
                     if let Some(img) = image.as_ref() {
                         hog(img, &d.bbox, &layout, &mut feat);
                         t.learn_template(&feat, p.template_keep);
@@ -355,22 +350,9 @@ impl Tracker {
         }
         // Expiry (eq. 26) with the dynamic penalty for young tracks.
         self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
-        // New tracks from unmatched confident detections that are not part of a present target.
-        let present: Vec<Bbox> = if p.birth_containment > 0.0 {
-            self.tracks
-                .iter()
-                .filter(|t| confirmed_within(t, t.misses, p.present_misses, &p))
-                .map(|t| t.bbox())
-                .collect()
-        } else {
-            Vec::new()
-        };
-        let part_of_a_target = |b: &Bbox| {
-            let area = b.w * b.h;
-            present.iter().any(|o| o.w * o.h > area && o.intersection(b) >= p.birth_containment * area)
-        };
+        // New tracks from unmatched confident detections.
         for (di, d) in dets.iter().enumerate() {
-            if det_used[di] || d.score < p.new_track_conf || part_of_a_target(&d.bbox) {
+            if det_used[di] || d.score < p.new_track_conf {
                 continue;
             }
             let mut t = Track::new(self.next_uid, &d.bbox, d.score, d.class_id);
@@ -403,7 +385,7 @@ impl Tracker {
             });
             out.push(TrackOutput {
                 id,
-                bbox: t.shown_bbox(),
+                bbox: t.bbox(),
                 score: t.score,
                 class_id: t.class_id,
                 state: t.state,
@@ -670,42 +652,6 @@ mod tests {
     }
 
     #[test]
-    fn a_partial_box_inside_a_matched_target_starts_no_track() {
-        for (containment, want) in [(0.7, 1), (0.0, 2)] {
-            let p = Params { birth_containment: containment, ..Params::default() };
-            let mut tr = Tracker::new(p, 1).unwrap();
-            let mut reported = 0;
-            for f in 1..=10u64 {
-                let whole = Detection { bbox: Bbox::from_tlwh(100.0, 100.0, 40.0, 100.0), score: 0.9, class_id: 1 };
-                // From frame 4 a second detection of the target's legs, wholly inside its box.
-                let legs = Detection { bbox: Bbox::from_tlwh(105.0, 150.0, 30.0, 45.0), score: 0.9, class_id: 1 };
-                let dets = if f >= 4 { vec![whole, legs] } else { vec![whole] };
-                let out = tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: None });
-                reported = out.tracks.len();
-            }
-            assert_eq!(reported, want, "birth_containment {containment}");
-        }
-    }
-
-    #[test]
-    fn the_visible_part_of_a_target_missed_for_a_frame_starts_no_track() {
-        for (present, want) in [(3, 1), (0, 2)] {
-            let p = Params { present_misses: present, ..Params::default() };
-            let mut tr = Tracker::new(p, 1).unwrap();
-            let mut ids = std::collections::BTreeSet::new();
-            for f in 1..=10u64 {
-                let whole = Detection { bbox: Bbox::from_tlwh(100.0, 100.0, 40.0, 100.0), score: 0.9, class_id: 1 };
-                let legs = Detection { bbox: Bbox::from_tlwh(105.0, 150.0, 30.0, 45.0), score: 0.9, class_id: 1 };
-                // Frames 5 and 6 have only the legs: the whole box was missed.
-                let dets = if (5..=6).contains(&f) { vec![legs] } else { vec![whole] };
-                let out = tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: None });
-                ids.extend(out.tracks.iter().map(|t| t.id));
-            }
-            assert_eq!(ids.len(), want, "present_misses {present}");
-        }
-    }
-
-    #[test]
     fn a_box_holding_two_targets_leaves_the_velocities_alone() {
         let a = |f: u64| Detection {
             bbox: Bbox::from_tlwh(100.0 + 2.0 * f as f64, 100.0, 40.0, 100.0),
@@ -779,27 +725,6 @@ mod tests {
     /// A target walking 2 px a frame whose detection jumps 6 px ahead at frame 8.
     fn walk(f: u64) -> Detection {
         det(10.0 + 2.0 * f as f64 + if f == 8 { 6.0 } else { 0.0 }, 50.0)
-    }
-
-    #[test]
-    fn a_matched_box_is_reported_smoothed_towards_the_motion_model() {
-        for smoothing in [0.0, 0.3] {
-            let p = Params { report_smoothing: smoothing, ..Params::for_variant(Variant::Simple) };
-            let mut tr = Tracker::new(p, 1).unwrap();
-            for f in 1..=8u64 {
-                let d = [walk(f)];
-                let out = tr.step(&FrameInput { frame: f, detections: &d, image: None, image_size: None });
-                if f == 8 {
-                    let shown = out.tracks[0].bbox;
-                    // The state is the detection (eq. 22); the report lies between it and the
-                    // prediction (26 px), `smoothing` of the way.
-                    assert_eq!(tr.tracks()[0].bbox(), d[0].bbox);
-                    let predicted = 10.0 + 2.0 * 7.0 + 2.0;
-                    let want = d[0].bbox.u + smoothing * (predicted + 10.0 - d[0].bbox.u);
-                    assert!((shown.u - want).abs() < 1e-6, "smoothing {smoothing}: {} vs {want}", shown.u);
-                }
-            }
-        }
     }
 
     #[test]

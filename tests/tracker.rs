@@ -78,9 +78,11 @@ fn accuracy_on_sim_barn_with_frames() {
     assert!(m.idf1 >= BARN_IDF1 - 3.0, "IDF1 {}", m.idf1);
 }
 
-const CROWD_HOTA: f64 = 86.4;
-const CROWD_IDF1: f64 = 97.4;
-const BARN_HOTA: f64 = 87.7;
+// Measured after the rules that failed leave-one-sequence-out were removed (size and report
+// smoothing, birth containment): the sims' jittered boxes had gained most from the smoothing.
+const CROWD_HOTA: f64 = 82.3;
+const CROWD_IDF1: f64 = 95.7;
+const BARN_HOTA: f64 = 84.7;
 const BARN_IDF1: f64 = 98.2;
 
 #[test]

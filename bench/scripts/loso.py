@@ -2,7 +2,8 @@
 """The rule for keeping rules: a parameter value (a rule switched on, a value changed) stays
 only if it raises the mean HOTA over every run of the suite AND passes leave-one-sequence-out:
 for each sequence (all of its detectors), the value chosen on the other sequences alone must
-not lower that sequence's mean HOTA against the baseline.
+not lower that sequence's mean HOTA against the baseline by more than --tolerance (0.1 HOTA,
+about the seed spread of a sequence's mean over seeds 0-3).
 
 usage: loso.py NAME BASE V1 [V2 ...] [--variant super] [--seeds 0,1] [--set OTHER=VALUE ...] [--moving]
   e.g. loso.py birth_containment 0 0.7     (the rule off, and on at its default)
@@ -20,6 +21,9 @@ ap.add_argument('values', nargs='+')
 ap.add_argument('--variant', default='super')
 ap.add_argument('--seeds', default='0')
 ap.add_argument('--set', action='append', default=[])
+ap.add_argument('--tolerance', type=float, default=0.1,
+                help='a held-out drop smaller than this is within the seed spread of a sequence mean')
+ap.add_argument('--sims', action='store_true', help='add synthetic crowd and barn runs (runs.sims)')
 ap.add_argument('--moving', action='store_true',
                 help='add the moving-camera runs: MOT17-02/04/09 x 3 detectors panned, zoomed and shaken (runs.augmented)')
 a = ap.parse_args()
@@ -30,6 +34,9 @@ if a.moving:
     suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
 seeds = [int(s) for s in a.seeds.split(',')]
 values = [a.base] + a.values
+if a.sims:
+    import tempfile as _t
+    suite += runs.sims(_t.mkdtemp())
 seqs = sorted({r.seq for r in suite})
 
 # HOTA[value][run] averaged over seeds.
@@ -62,8 +69,8 @@ for held in seqs:
     rest = [s for s in seqs if s != held]
     chosen = max(values, key=lambda v: mean_over(v, rest))
     d = seq_mean(chosen, held) - seq_mean(a.base, held)
-    verdict = 'ok' if d >= 0 else 'LOWERS it'
-    ok = ok and d >= 0
+    verdict = 'ok' if d > -a.tolerance else 'LOWERS it'
+    ok = ok and d > -a.tolerance
     print(f'held out {held}: chosen {chosen}, {held} {seq_mean(a.base, held):.2f} -> {seq_mean(chosen, held):.2f} ({d:+.2f}) {verdict}')
 print(f"\nverdict: {'keep ' + best if ok else 'keep the baseline ' + a.base}")
 sys.exit(0 if ok else 1)

@@ -5,21 +5,29 @@ HOTA over every run of the suite, and leave-one-sequence-out as in loso.py) and 
 one whose removal raises the mean most among those that fail; it stops when every remaining
 rule passes. Rules interact, so one at a time against the defaults is not enough.
 
-usage: prune.py [--seeds 0,1] [--moving] NAME=OFF [NAME=OFF ...]
+A held-out sequence counts as lowered when it loses more than --tolerance (0.1 HOTA, about the
+seed spread of a sequence's mean over seeds 0-3): smaller differences are noise.
+
+usage: prune.py [--seeds 0,1,2,3] [--moving] [--tolerance 0.1] NAME=OFF [NAME=OFF ...]
   e.g. prune.py birth_containment=0 group_containment=0 size_smoothing=0"""
 import argparse, tempfile
 import runs
 
 ap = argparse.ArgumentParser()
 ap.add_argument('rules', nargs='+')
-ap.add_argument('--seeds', default='0,1')
+ap.add_argument('--seeds', default='0,1,2,3')
+ap.add_argument('--sims', action='store_true', help='add synthetic crowd and barn runs (runs.sims)')
 ap.add_argument('--moving', action='store_true')
+ap.add_argument('--tolerance', type=float, default=0.1,
+                help='a held-out drop smaller than this is within the seed spread of a sequence mean (about 0.1 HOTA over seeds 0-3; MOT17-05 per seed: sd 0.13)')
 a = ap.parse_args()
 seeds = [int(s) for s in a.seeds.split(',')]
 suite = list(runs.RUNS)
 if a.moving:
     tmp = tempfile.mkdtemp()
     suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+if a.sims:
+    suite += runs.sims(tempfile.mkdtemp())
 seqs = sorted({r.seq for r in suite})
 cache = {}
 
@@ -55,9 +63,9 @@ while True:
             chosen, other = (on_h, off_h) if keep else (off_h, on_h)
             # The rule is judged against being off: with `held` unseen, does the choice lower it?
             loso.append((held, mean(chosen, [held]) - mean(off_h, [held])))
-        ok = gain > 0 and all(d >= 0 for _, d in loso)
+        ok = gain > 0 and all(d > -a.tolerance for _, d in loso)
         verdicts.append((name, gain, ok, loso))
-        bad = ', '.join(f'{h} {d:+.2f}' for h, d in loso if d < 0)
+        bad = ', '.join(f'{h} {d:+.2f}' for h, d in loso if d <= -a.tolerance)
         print(f"  {name}: on {mean(on_h):.2f} vs off {mean(off_h):.2f} ({gain:+.2f}) {'passes' if ok else 'FAILS'}{' (held out: ' + bad + ')' if bad else ''}")
     failing = [v for v in verdicts if not v[2]]
     print(f"context off: {', '.join(removed) or 'none'}; mean {mean(on_h):.2f}")

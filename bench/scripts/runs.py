@@ -39,8 +39,8 @@ def available():
     return os.path.isdir(os.path.join(DATA, 'mot17'))
 
 
-def track(run, out, variant='super', seed=0, sets=()):
-    args = [BIN, 'track', '--det', run.det_path, '--out', out, '--variant', variant, '--seed', str(seed)]
+def track(run, out, variant='super', seed=0, sets=(), preset='default'):
+    args = [BIN, 'track', '--det', run.det_path, '--out', out, '--variant', variant, '--seed', str(seed), '--preset', preset]
     for s in sets:
         args += ['--set', s]
     subprocess.run(args, check=True, capture_output=True)
@@ -52,15 +52,15 @@ def score(run, res):
     return json.loads(out)
 
 
-def evaluate(runs=None, variant='super', seed=0, sets=(), jobs=2, keep=None):
+def evaluate(runs=None, variant='super', seed=0, sets=(), jobs=2, keep=None, preset='default'):
     """Tracks and scores every run; returns {run name: metrics}. With `keep`, result files are
     written there (for TrackEval's combined rows)."""
     runs = runs or RUNS
     tmp = keep or tempfile.mkdtemp()
 
     def one(run):
-        out = os.path.join(tmp, f'{variant}-{seed}-{run.name}.txt')
-        track(run, out, variant, seed, sets)
+        out = os.path.join(tmp, f'{preset}-{variant}-{seed}-{run.name}.txt')
+        track(run, out, variant, seed, sets, preset)
         m = score(run, out)
         m['res'] = out
         return run.name, m
@@ -175,3 +175,20 @@ def augmented(run, mode, seed, folder):
     a = Run(run.seq, run.det)
     a.name, a.det_path, a.gt = f'{run.name}.{mode}{seed}', det_out, os.path.join(out, 'gt.txt')
     return a
+
+
+def sims(folder, scenes=('crowd', 'barn'), seeds=(11, 12), frames=300):
+    """Synthetic runs (`gentrack sim`, detections with the renderer's jitter, misses and false
+    positives, no frames), named `SIM-<scene>.<seed>`: each scene is a sequence of its own for
+    leave-one-sequence-out. The seeds are not those of the tests or the sim tables."""
+    out = []
+    for sc in scenes:
+        for sd in seeds:
+            d = os.path.join(folder, f'sim-{sc}-{sd}')
+            if not os.path.exists(os.path.join(d, 'gt.txt')):
+                subprocess.run([BIN, 'sim', '--scene', sc, '--frames', str(frames), '--seed', str(sd), '--out', d],
+                               check=True, capture_output=True)
+            r = Run(f'SIM-{sc}', 'tud')
+            r.name, r.det_path, r.gt, r.benchmark, r.mot17 = f'SIM-{sc}.{sd}', os.path.join(d, 'det.txt'), os.path.join(d, 'gt.txt'), 'mot15', False
+            out.append(r)
+    return out

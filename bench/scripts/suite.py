@@ -15,27 +15,33 @@ ap = argparse.ArgumentParser()
 ap.add_argument('--variants', default='super')
 ap.add_argument('--seeds', default='0')
 ap.add_argument('--set', action='append', default=[])
+ap.add_argument('--preset', default='default', help='default or paper (Params::paper)')
+ap.add_argument('--sims', action='store_true', help='add the synthetic runs (runs.sims)')
 a = ap.parse_args()
 bars = runs.peer_bars()
 seeds = [int(s) for s in a.seeds.split(',')]
 variants = a.variants.split(',')
 headline = {}
+suite = list(runs.RUNS)
+if a.sims:
+    import tempfile
+    suite += runs.sims(tempfile.mkdtemp())
 for v in variants:
-    per_seed = [runs.evaluate(variant=v, seed=s, sets=a.set) for s in seeds]
-    print(f'\n{v}, seeds {a.seeds}' + (f", {' '.join(a.set)}" if a.set else ''))
+    per_seed = [runs.evaluate(suite, variant=v, seed=s, sets=a.set, preset=a.preset) for s in seeds]
+    print(f'\n{v} ({a.preset}), seeds {a.seeds}' + (f", {' '.join(a.set)}" if a.set else ''))
     print('| run | HOTA | (range) | IDF1 | MOTA | IDSW | ATA | best peer HOTA / IDF1 | above |')
     print('|---|---|---|---|---|---|---|---|---|')
     below = 0
-    for r in runs.RUNS:
+    for r in suite:
         ms = [p[r.name] for p in per_seed]
         avg = {k: sum(m[k] for m in ms) / len(ms) for k in ['HOTA', 'IDF1', 'MOTA', 'IDSW', 'ATA']}
         lo, hi = min(m['HOTA'] for m in ms), max(m['HOTA'] for m in ms)
-        ph, pi, who = bars[r.name]
+        ph, pi, who = bars.get(r.name, (0.0, 0.0, 'none'))
         ok = avg['HOTA'] > ph and avg['IDF1'] > pi
         below += not ok
         print(f"| {r.name} | {avg['HOTA']:.2f} | {lo:.2f}-{hi:.2f} | {avg['IDF1']:.2f} | {avg['MOTA']:.2f} | {avg['IDSW']:.0f} | {avg['ATA']:.2f} | {ph:.2f} / {pi:.2f} ({who}) | {'yes' if ok else 'NO'} |")
     means = [runs.mean(p) for p in per_seed]
-    print(f"mean HOTA over {len(runs.RUNS)} runs: {sum(means) / len(means):.2f} (per seed {', '.join(f'{m:.2f}' for m in means)}); runs below their peer bar: {below}")
+    print(f"mean HOTA over {len(suite)} runs: {sum(means) / len(means):.2f} (per seed {', '.join(f'{m:.2f}' for m in means)}); runs below their peer bar: {below}")
     comb = [runs.combined(p) for p in per_seed]
     if all(comb):
         h, i = sum(c[0] for c in comb) / len(comb), sum(c[1] for c in comb) / len(comb)

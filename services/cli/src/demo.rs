@@ -115,8 +115,8 @@ pub fn run(a: Args) -> Result<()> {
 
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svc = wire::Services::open(&node, camera)?;
-    let tracks = svc.tracks.subscriber_builder().create()?;
-    let stats = svc.stats.subscriber_builder().create()?;
+    // Track lists of gentrackd's own publisher only, and its stats.
+    let mut feed = wire::peer::TrackFeed::new(&svc)?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let tick = waitset.attach_interval(Duration::from_millis(500))?;
     let t0 = Instant::now();
@@ -200,15 +200,15 @@ pub fn run(a: Args) -> Result<()> {
         let r =
             waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, Duration::from_secs(1))?;
         let _ = &tick;
-        while let Some(s) = tracks.receive()? {
-            let id = s.user_header().frame_id;
-            for t in s.payload() {
+        feed.receive(&mut |l| {
+            let id = l.header.frame_id;
+            for t in &l.tracks {
                 gentrack::mot::format_row(id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut res);
             }
             last_frame = last_frame.max(id);
-        }
-        while let Some(s) = stats.receive()? {
-            snap = *s.payload();
+        })?;
+        if let Some(st) = feed.latest_stats() {
+            snap = *st;
         }
         let (hota, idf1) = score(&res, last_frame).unwrap_or((0.0, 0.0));
         let herd = last_summary(&dir.join("monitor.jsonl"));
@@ -254,13 +254,13 @@ pub fn run(a: Args) -> Result<()> {
     stop.store(true, Ordering::Relaxed);
     detector.join().map_err(|_| anyhow!("detector thread panicked"))??;
     std::thread::sleep(Duration::from_millis(300));
-    while let Some(s) = tracks.receive()? {
-        let id = s.user_header().frame_id;
-        for t in s.payload() {
+    feed.receive(&mut |l| {
+        let id = l.header.frame_id;
+        for t in &l.tracks {
             gentrack::mot::format_row(id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut res);
         }
         last_frame = last_frame.max(id);
-    }
+    })?;
     monitor.stop()?;
     daemon.stop()?;
     std::fs::write(dir.join("tracks.txt"), &res)?;

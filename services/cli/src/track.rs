@@ -31,6 +31,10 @@ pub struct Args {
     /// Write step-time statistics as JSON here.
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Start from these parameters: `default`, or `paper` (Params::paper: the paper's terms as
+    /// written, none of the project's additions); --set applies on top.
+    #[arg(long, default_value = "default", value_parser = ["default", "paper"])]
+    preset: String,
     /// Override a parameter, NAME=VALUE (repeatable), e.g. --set max_age=40.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
@@ -76,7 +80,7 @@ pub fn load_frame(dir: &Path, frame: u64) -> Result<Option<Frame>> {
 pub fn run(a: Args) -> Result<()> {
     let dets = files::read_detections(&a.det)?;
     let info = files::seqinfo_near(&a.det)?;
-    let mut params = Params::for_variant(a.variant);
+    let mut params = if a.preset == "paper" { Params::paper(a.variant) } else { Params::for_variant(a.variant) };
     apply_overrides(&mut params, &a.set)?;
     let mut tracker = Tracker::new(params, a.seed).map_err(|e| anyhow!("{e}"))?;
     if let Some(d) = &a.frames {
