@@ -722,11 +722,6 @@ mod tests {
         assert_eq!(tr.tracks().len(), 1);
     }
 
-    /// A target walking 2 px a frame whose detection jumps 6 px ahead at frame 8.
-    fn walk(f: u64) -> Detection {
-        det(10.0 + 2.0 * f as f64 + if f == 8 { 6.0 } else { 0.0 }, 50.0)
-    }
-
     #[test]
     fn weak_tracks_are_reported_only_within_the_innovation_gate() {
         let lists = |f: u64| if f <= 10 { vec![det(10.0 + 2.0 * f as f64, 50.0)] } else { vec![] };
