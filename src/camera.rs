@@ -16,8 +16,10 @@
 //!    to the inliers by least squares, twice, the second time without pairs more than
 //!    `TOLERANCE` off the first fit.
 //!
-//! With a still camera the fit is the mean prediction error of the inliers, and a fit within
-//! `DEADBAND` is not applied. A smooth pan is mostly carried by the tracks' velocities already;
+//! When at least half of the confident tracks have a detection within `DEADBAND` of their
+//! prediction the camera is taken to be still and nothing more is done (the usual case, and
+//! cheap); otherwise a fit that moves the inliers by less than `DEADBAND` is not applied
+//! either. A smooth pan is mostly carried by the tracks' velocities already;
 //! what this adds is a camera that jumps (a hand-held or vehicle camera, a bump): on MOT17
 //! runs shaken that way HOTA 31.4 -> 46.3, with the real runs level (bench/README.md).
 
@@ -74,19 +76,26 @@ pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option
     if min_inliers == 0 || predicted.len() < min_inliers || dets.len() < min_inliers {
         return None;
     }
-    // 1. Candidate pairs (track, displacement).
+    // 1. Candidate pairs (track, displacement), and how many tracks have a detection within
+    // the dead band of their prediction.
     let mut cands: Vec<(usize, f64, f64)> = Vec::new();
+    let mut still = 0;
     for (i, p) in predicted.iter().enumerate() {
         let reach = SEARCH * p.h;
+        let mut here = false;
         for d in dets {
             let (du, dv) = (d.u - p.u, d.v - p.v);
             let similar = |a: f64, b: f64| a <= b * SIZE_RATIO && b <= a * SIZE_RATIO;
             if du.abs() < reach && dv.abs() < reach && similar(d.w, p.w) && similar(d.h, p.h) {
                 cands.push((i, du, dv));
+                here |= du * du + dv * dv < (DEADBAND * p.w).powi(2);
             }
         }
+        still += here as usize;
     }
-    if cands.is_empty() {
+    // Most targets where they were predicted: the camera has not moved (the usual case, and
+    // the vote below would only confirm it at many times the cost).
+    if cands.is_empty() || 2 * still >= predicted.len() {
         return None;
     }
     let mut widths: Vec<f64> = predicted.iter().map(|b| b.w).collect();
