@@ -474,6 +474,18 @@ pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
 mod tests {
     use super::*;
 
+    /// Sizes from another process may be anything: a view over a small buffer whose header
+    /// claims a huge image is refused, never built on a product that wrapped.
+    #[test]
+    fn a_view_cannot_claim_more_bytes_than_it_has() {
+        let data = [0u8; 64];
+        for (w, h, stride) in [(usize::MAX, 3, usize::MAX), (4, usize::MAX, 4), (usize::MAX / 2, 2, usize::MAX)] {
+            assert!(ImageView::new(&data, w, h, stride, PixelFormat::Rgb8).is_err(), "{w} x {h} / {stride}");
+        }
+        assert!(ImageView::new(&data, 8, 8, 8, PixelFormat::Gray8).is_ok());
+        assert!(ImageView::new(&data, 8, 9, 8, PixelFormat::Gray8).is_err());
+    }
+
     fn layout() -> HogLayout {
         HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 }
     }

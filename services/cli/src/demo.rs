@@ -50,7 +50,9 @@ struct Kid(Child, &'static str);
 
 impl Kid {
     fn stop(mut self) -> Result<()> {
-        let _ = Command::new("kill").args(["-TERM", &self.0.id().to_string()]).status();
+        if let Some(pid) = rustix::process::Pid::from_raw(self.0.id() as i32) {
+            let _ = rustix::process::kill_process(pid, rustix::process::Signal::TERM);
+        }
         let t0 = Instant::now();
         while t0.elapsed() < Duration::from_secs(10) {
             if let Some(s) = self.0.try_wait()? {

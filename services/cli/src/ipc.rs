@@ -284,6 +284,9 @@ pub struct TapArgs {
     /// Stop after this many seconds without a track list (once one has arrived).
     #[arg(long)]
     idle_exit: Option<f64>,
+    /// With --idle-exit: how long to wait for the first list (the daemon may still be starting).
+    #[arg(long, default_value_t = 30.0)]
+    wait_secs: f64,
     /// Write {"count", "missed", "e2e_us": {"p50","p99","p999","max"}} here (latency from the
     /// capture stamp to receipt; missed = lists lost to this subscriber's queue overflowing).
     #[arg(long)]
@@ -345,7 +348,7 @@ pub fn tap(a: TapArgs) -> Result<()> {
         }
         if let Some(idle) = a.idle_exit {
             if count > 0 && last.elapsed().as_secs_f64() > idle
-                || count == 0 && last.elapsed().as_secs_f64() > idle.max(30.0)
+                || count == 0 && last.elapsed().as_secs_f64() > a.wait_secs
             {
                 break;
             }
@@ -383,22 +386,39 @@ pub struct StatsArgs {
     /// Stop after this many snapshots.
     #[arg(long)]
     count: Option<u64>,
+    /// Give up (exit status 1) when no snapshot came for this many seconds.
+    #[arg(long)]
+    timeout: Option<f64>,
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
 }
 
 pub fn stats(a: StatsArgs) -> Result<()> {
-    let (node, _) = node(a.iox_prefix.as_deref())?;
+    let (node, prefix) = node(a.iox_prefix.as_deref())?;
     let svc = wire::Services::open(&node, &a.camera)?;
     let sub = svc.stats.subscriber_builder().create()?;
     let listener = svc.stats_event.listener_builder().create()?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let guard = waitset.attach_notification(&listener)?;
     let mut n = 0u64;
+    let (mut last, mut said) = (Instant::now(), false);
     loop {
         let stop_signal = wire::wait_and_drain(&waitset, &[(&listener, &guard)], Duration::from_millis(500))?;
+        if last.elapsed() > Duration::from_secs(1) && !said {
+            eprintln!("gentrack stats: waiting for gentrackd on camera {} (prefix {prefix})", a.camera);
+            said = true;
+        }
+        if a.timeout.is_some_and(|t| last.elapsed().as_secs_f64() > t) {
+            bail!(
+                "no stats from gentrackd on camera {} (prefix {prefix}) within {} s",
+                a.camera,
+                a.timeout.unwrap_or(0.0)
+            );
+        }
         while let Some(s) = sub.receive()? {
+            last = Instant::now();
+            said = false;
             let x = s.payload();
             println!(
                 "{} frames {} fps {:.1} e2e p50 {:.0} us p99 {:.0} us p99.9 {:.0} us max {:.0} us | ingest p50 {:.0} us p99 {:.0} us | step p50 {:.0} us p99 {:.0} us | rejected {} missing-frames {}",

@@ -79,6 +79,9 @@ pub fn load_frame(dir: &Path, frame: u64) -> Result<Option<Frame>> {
 
 pub fn run(a: Args) -> Result<()> {
     let dets = files::read_detections(&a.det)?;
+    if dets.iter().all(|f| f.is_empty()) {
+        eprintln!("gentrack track: warning: {} holds no detections; the result will be empty", a.det.display());
+    }
     let info = files::seqinfo_near(&a.det)?;
     let mut params = if a.preset == "paper" { Params::paper(a.variant) } else { Params::for_variant(a.variant) };
     apply_overrides(&mut params, &a.set)?;

@@ -7,7 +7,7 @@ use common::*;
 use gentrack_wire as wire;
 use gentrackd::{run, DaemonConfig};
 use iceoryx2::prelude::*;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -132,7 +132,7 @@ fn killed_detector_is_noticed_and_a_restarted_one_is_served() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(800));
-    assert!(Command::new("kill").args(["-KILL", &first.id().to_string()]).status().unwrap().success());
+    signal(&first, rustix::process::Signal::KILL);
     assert!(!wait(first, Duration::from_secs(10)).success());
     std::thread::sleep(Duration::from_millis(500));
     // The restarted detector starts again from frame 1: a new stream.
@@ -210,7 +210,7 @@ fn a_killed_daemon_restarts_and_peers_reconnect() {
         String::from_utf8_lossy(&o.stdout).to_string()
     };
     assert!(stats_once().contains("frames 0"));
-    assert!(Command::new("kill").args(["-KILL", &d1.id().to_string()]).status().unwrap().success());
+    signal(&d1, rustix::process::Signal::KILL);
     let _ = wait(d1, Duration::from_secs(10));
     let d2 = daemon_bin().args(["--camera", "dk", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap();
     let dir = std::env::temp_dir().join(format!("gentrack-dk-{}", std::process::id()));
@@ -241,7 +241,7 @@ fn a_killed_daemon_restarts_and_peers_reconnect() {
     assert!(wait(tap, Duration::from_secs(60)).success());
     let rows = std::fs::read_to_string(&dir).unwrap();
     assert!(rows.lines().any(|l| l.starts_with("30,")), "the restarted daemon served the last frame");
-    assert!(Command::new("kill").args(["-TERM", &d2.id().to_string()]).status().unwrap().success());
+    signal(&d2, rustix::process::Signal::TERM);
     assert!(wait(d2, Duration::from_secs(20)).success());
 }
 

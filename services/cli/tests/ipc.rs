@@ -7,7 +7,7 @@ use common::*;
 
 use gentrackd::{run, DaemonConfig};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -202,7 +202,7 @@ fn daemon_binary_exits_cleanly_on_sigterm() {
     let out = stats.wait_with_output().unwrap();
     assert!(String::from_utf8_lossy(&out.stdout).contains("sig frames 0"), "{}", String::from_utf8_lossy(&out.stdout));
     assert!(t0.elapsed() < Duration::from_secs(30));
-    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    signal(&child, rustix::process::Signal::TERM);
     let status = wait(child, Duration::from_secs(20));
     assert!(status.success(), "{status:?}");
     let text = std::fs::read_to_string(&log).unwrap();

@@ -64,7 +64,7 @@ fn a_python_detector_is_tracked_by_the_daemon() {
             "gentrack_detector.synthetic",
             "--camera",
             "pycam",
-            "--prefix",
+            "--iox-prefix",
             &prefix,
             "--frames",
             "30",

@@ -1,13 +1,14 @@
 """A real detector: OpenCV 4's built-in HOG people detector (no model download) on a video,
 publishing each frame (BGR8) and its detections into gentrack.
 
-usage: python -m gentrack_detector.hog_video --camera NAME [--video PATH] [--prefix P]
+usage: python -m gentrack_detector.hog_video --camera NAME [--video PATH] [--iox-prefix P]
                                               [--fps F] [--max-frames N]
 
 The default video is the pedestrian clip Debian's opencv-doc package ships. Needs
 ``opencv-python-headless<5`` (5.x dropped HOGDescriptor) beside the iceoryx2 wheel."""
 
 import argparse
+import os
 import sys
 import time
 
@@ -23,7 +24,9 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--camera", required=True)
     ap.add_argument("--video", default=DEFAULT_VIDEO)
-    ap.add_argument("--prefix", default="gentrack_")
+    # One prefix convention with the Rust tools: --iox-prefix, else GENTRACK_IOX_PREFIX, else
+    # gentrack_ (--prefix is the old spelling).
+    ap.add_argument("--iox-prefix", "--prefix", dest="prefix", default=os.environ.get("GENTRACK_IOX_PREFIX", "gentrack_"))
     ap.add_argument("--fps", type=float, default=0.0, help="pace (0: as fast as detection runs)")
     ap.add_argument("--max-frames", type=int, default=0)
     ap.add_argument("--wait", type=float, default=30.0, help="seconds to wait for gentrackd")

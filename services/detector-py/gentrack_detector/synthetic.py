@@ -1,9 +1,10 @@
 """A synthetic detector: grey frames with bright moving blocks and their detections. Needs only
 the iceoryx2 wheel; used by the Python -> Rust test.
 
-usage: python -m gentrack_detector.synthetic --camera NAME --prefix P [--frames N] [--fps F]"""
+usage: python -m gentrack_detector.synthetic --camera NAME --iox-prefix P [--frames N] [--fps F]"""
 
 import argparse
+import os
 import sys
 import time
 
@@ -14,7 +15,9 @@ from .wire import PIXEL_GRAY8
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--camera", required=True)
-    ap.add_argument("--prefix", default="gentrack_")
+    # One prefix convention with the Rust tools: --iox-prefix, else GENTRACK_IOX_PREFIX, else
+    # gentrack_ (--prefix is the old spelling).
+    ap.add_argument("--iox-prefix", "--prefix", dest="prefix", default=os.environ.get("GENTRACK_IOX_PREFIX", "gentrack_"))
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--wait", type=float, default=20.0, help="seconds to wait for gentrackd")

@@ -315,20 +315,30 @@ impl Housekeeping<'_> {
         } else {
             let _ = self.stats_notifier.notify();
         }
-        tracing::info!(
-            camera = %self.cfg.camera,
-            fps = format!("{:.1}", snap.fps),
-            e2e_p50_us = snap.end_to_end.p50_us,
-            e2e_p99_us = snap.end_to_end.p99_us,
-            e2e_p999_us = snap.end_to_end.p999_us,
-            e2e_max_us = snap.end_to_end.max_us,
-            ingest_p50_us = snap.ingest.p50_us,
-            ingest_p99_us = snap.ingest.p99_us,
-            step_p50_us = snap.step.p50_us,
-            step_p99_us = snap.step.p99_us,
-            rejected = snap.rejected_detections,
-            "stats"
-        );
+        // An idle camera logs its stats at debug level: a line a second of zeros says nothing.
+        macro_rules! stats_line {
+            ($level:ident) => {
+                tracing::$level!(
+                    camera = %self.cfg.camera,
+                    fps = format!("{:.1}", snap.fps),
+                    e2e_p50_us = snap.end_to_end.p50_us,
+                    e2e_p99_us = snap.end_to_end.p99_us,
+                    e2e_p999_us = snap.end_to_end.p999_us,
+                    e2e_max_us = snap.end_to_end.max_us,
+                    ingest_p50_us = snap.ingest.p50_us,
+                    ingest_p99_us = snap.ingest.p99_us,
+                    step_p50_us = snap.step.p50_us,
+                    step_p99_us = snap.step.p99_us,
+                    rejected = snap.rejected_detections,
+                    "stats"
+                );
+            };
+        }
+        if snap.fps > 0.0 {
+            stats_line!(info);
+        } else {
+            stats_line!(debug);
+        }
     }
 }
 

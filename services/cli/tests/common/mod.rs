@@ -60,3 +60,9 @@ pub fn wait(mut c: Child, limit: Duration) -> ExitStatus {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// Sends `sig` to a child (rustix, no `kill` subprocess).
+pub fn signal(c: &Child, sig: rustix::process::Signal) {
+    let pid = rustix::process::Pid::from_raw(c.id() as i32).expect("a child's pid");
+    rustix::process::kill_process(pid, sig).expect("signal sent");
+}
