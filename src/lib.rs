@@ -39,4 +39,6 @@ pub use appearance::{ImageView, PixelFormat};
 pub use geometry::{Bbox, State};
 pub use params::{ParamError, Params, ParticleInit, Resample, Variant};
 pub use track::TrackState;
-pub use tracker::{Detection, Fanout, FrameInput, Prepared, Sequential, StepOutput, Threads, TrackOutput, Tracker};
+pub use tracker::{
+    Detection, Fanout, FrameInput, Pool, Prepared, Sequential, StepOutput, Threads, TrackOutput, Tracker,
+};

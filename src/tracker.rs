@@ -109,6 +109,33 @@ impl Fanout for Threads {
     }
 }
 
+/// Runs jobs on a pool of worker threads made once (rayon's), so a frame's fan-out creates no
+/// threads; results come back in order, so tracks are the same as [`Sequential`]'s. One thread
+/// (or fewer than 8 jobs) runs on the caller.
+#[derive(Debug)]
+pub struct Pool {
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl Pool {
+    /// A pool of `threads` workers (none for 1).
+    pub fn new(threads: usize) -> Result<Self, rayon::ThreadPoolBuildError> {
+        let pool =
+            if threads <= 1 { None } else { Some(rayon::ThreadPoolBuilder::new().num_threads(threads).build()?) };
+        Ok(Pool { pool })
+    }
+}
+
+impl Fanout for Pool {
+    fn map<R: Send, F: Fn(usize) -> R + Sync>(&self, n: usize, f: F) -> Vec<R> {
+        use rayon::prelude::*;
+        match &self.pool {
+            Some(p) if n >= 8 => p.install(|| (0..n).into_par_iter().map(&f).collect()),
+            _ => (0..n).map(f).collect(),
+        }
+    }
+}
+
 /// Per-target result of particle sampling and PSO.
 #[derive(Debug, Clone)]
 struct Plan {
@@ -592,6 +619,7 @@ mod tests {
             for n in [0, 1, 7, 8, 9, 22, 100] {
                 let want: Vec<usize> = (0..n).map(|i| i * i).collect();
                 assert_eq!(Threads(t).map(n, |i| i * i), want, "{t} threads, {n} jobs");
+                assert_eq!(Pool::new(t).unwrap().map(n, |i| i * i), want, "pool of {t}, {n} jobs");
             }
         }
     }

@@ -12,7 +12,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gentrack::mot::parse_detections;
 use gentrack::sim::{generate, render_frames, Scene};
-use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
+use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Pool, Threads, Tracker, Variant};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -60,24 +60,30 @@ fn sim(c: &mut Criterion) {
 fn frames_1080p(c: &mut Criterion) {
     let seq = generate(Scene::Crowd, 30, 2);
     let imgs = render_frames(&seq, seq.frames.len());
-    let run = |threads: usize| {
+    let run_on = |fan: &dyn Fn(&mut Tracker, &FrameInput) -> usize| {
         let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
         let mut n = 0;
         for (k, f) in seq.frames.iter().enumerate() {
             let image =
                 Some(ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap());
             let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
-            n += t.step_with(&input, &Threads(threads)).tracks.len();
+            n += fan(&mut t, &input);
         }
         n
     };
+    let run = |threads: usize| run_on(&|t, i| t.step_with(i, &Threads(threads)).tracks.len());
+    let pool = Pool::new(2).unwrap();
+    let run_pool = || run_on(&|t, i| t.step_with(i, &pool).tracks.len());
     assert!(run(1) > 300);
+    assert_eq!(run(2), run_pool());
     let mut g = c.benchmark_group("frames_1080p");
     g.throughput(Throughput::Elements(seq.frames.len() as u64));
     g.sample_size(20);
     g.bench_function("super", |b| b.iter(|| black_box(run(1))));
     // Two workers for the per-target sampling and PSO (the daemon's `threads = 2`).
     g.bench_function("super_threads2", |b| b.iter(|| black_box(run(2))));
+    // The same two workers as a pool made once (what the daemon and `gentrack track` use).
+    g.bench_function("super_pool2", |b| b.iter(|| black_box(run_pool())));
     g.finish();
 }
 

@@ -2,7 +2,7 @@
 
 use crate::files;
 use anyhow::{anyhow, bail, Context, Result};
-use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
+use gentrack::{FrameInput, ImageView, Params, PixelFormat, Pool, Tracker, Variant};
 use hdrhistogram::Histogram;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -96,7 +96,7 @@ pub fn run(a: Args) -> Result<()> {
         (Some(w), Some(h)) => Some((w, h)),
         _ => None,
     };
-    let fan = Threads(a.threads.max(1));
+    let fan = Pool::new(a.threads.max(1)).context("starting the worker threads")?;
     let mut hist = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("histogram bounds");
     let mut out = String::new();
     let tty = std::io::stderr().is_terminal();

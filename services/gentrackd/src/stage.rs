@@ -6,7 +6,7 @@ use crate::ingest::{Held, Input, Pending};
 use crate::validate::{bump, RateLimit};
 use crate::{frame_view, DaemonConfig};
 use anyhow::{anyhow, Result};
-use gentrack::{FrameInput, Prepared, Threads, TrackOutput, Tracker};
+use gentrack::{FrameInput, Pool, Prepared, TrackOutput, Tracker};
 use gentrack_wire as wire;
 use std::collections::VecDeque;
 use std::sync::Mutex;
@@ -29,7 +29,8 @@ pub(crate) const SHUTDOWN_BUDGET: Duration = Duration::from_millis(500);
 pub(crate) struct TrackStage<'a> {
     cfg: &'a DaemonConfig,
     tracker: Tracker,
-    fan: Threads,
+    /// Workers for particle sampling and PSO, made once for the camera.
+    fan: Pool,
     pending: VecDeque<Pending>,
     frames: VecDeque<Held<'a>>,
     /// Particle sampling and PSO for the next list, run ahead of its detections: right after a
@@ -51,7 +52,7 @@ impl<'a> TrackStage<'a> {
         Ok(TrackStage {
             cfg,
             tracker: Tracker::new(cfg.params.clone(), cfg.seed).map_err(|e| anyhow!("{e}"))?,
-            fan: Threads(cfg.threads.max(1)),
+            fan: Pool::new(cfg.threads.max(1)).map_err(|e| anyhow!("starting the worker threads: {e}"))?,
             pending: VecDeque::new(),
             frames: VecDeque::new(),
             ahead: None,
