@@ -30,8 +30,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-const W: usize = 1920;
-const H: usize = 1080;
+use gentrack_bench::{H, W};
 
 fn hist() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 600_000_000_000, 3).unwrap()
@@ -124,7 +123,9 @@ fn main() {
     let replays: Vec<_> = (0..cameras)
         .map(|c| {
             let (prefix, seq, frames) = (prefix.clone(), seq.clone(), frames.clone());
-            std::thread::spawn(move || replay(&prefix, &format!("cam{c}"), &seq, &frames, fps, inference))
+            std::thread::spawn(move || {
+                gentrack_bench::paced_detector(&prefix, &format!("cam{c}"), &seq, &frames, fps, inference)
+            })
         })
         .collect();
     for r in replays {
@@ -174,67 +175,6 @@ fn main() {
 
 fn node(prefix: &str) -> Node<ipc::Service> {
     wire::create_node::<ipc::Service>(prefix).unwrap()
-}
-
-fn replay(
-    prefix: &str,
-    camera: &str,
-    seq: &gentrack::sim::Sequence,
-    frames: &[Vec<u8>],
-    fps: f64,
-    inference: Duration,
-) {
-    let node = node(prefix);
-    let svc = wire::Services::open(&node, camera).unwrap();
-    let dp = svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
-    let dn = svc.detections_event.notifier_builder().create().unwrap();
-    let fp = svc.frames.publisher_builder().initial_max_slice_len(W * H * 3).max_loaned_samples(2).create().unwrap();
-    let fnote = svc.frames_event.notifier_builder().create().unwrap();
-    let t0 = Instant::now();
-    while svc.detections.dynamic_config().number_of_subscribers() == 0
-        || svc.tracks.dynamic_config().number_of_subscribers() == 0
-    {
-        assert!(t0.elapsed() < Duration::from_secs(30), "no daemon or tap");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let period = Duration::from_secs_f64(1.0 / fps);
-    let start = Instant::now();
-    for (k, f) in seq.frames.iter().enumerate() {
-        if let Some(w) = (start + period * k as u32).checked_duration_since(Instant::now()) {
-            std::thread::sleep(w);
-        }
-        let frame_id = k as u64 + 1;
-        let mut capture_ns = wire::monotonic_ns();
-        if !frames.is_empty() {
-            let s = fp.loan_slice_uninit(W * H * 3).unwrap();
-            let mut s = s.write_from_slice(&frames[k % frames.len()]);
-            capture_ns = wire::monotonic_ns();
-            *s.user_header_mut() = wire::FrameHeader {
-                frame_id,
-                capture_ns,
-                width: W as u32,
-                height: H as u32,
-                stride: (W * 3) as u32,
-                pixel_format: wire::WirePixelFormat::Rgb8 as u32,
-            };
-            s.send().unwrap();
-            fnote.notify().unwrap();
-            // A detector's inference between the frame and its detections.
-            if !inference.is_zero() {
-                std::thread::sleep(inference);
-            }
-        }
-        // The list is written into its loaned sample, then stamped (without a frame) and sent.
-        let s = dp.loan_slice_uninit(f.detections.len()).unwrap();
-        let mut s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
-        if frames.is_empty() {
-            capture_ns = wire::monotonic_ns();
-        }
-        *s.user_header_mut() =
-            wire::DetectionListHeader { frame_id, capture_ns, image_width: W as u32, image_height: H as u32 };
-        s.send().unwrap();
-        dn.notify().unwrap();
-    }
 }
 
 fn tap(prefix: &str, camera: &str, lists: usize) -> (Histogram<u64>, usize, u64) {

@@ -15,9 +15,6 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-const W: usize = 1920;
-const H: usize = 1080;
-
 #[derive(Parser)]
 struct Args {
     /// The gentrackd binary.
@@ -164,60 +161,7 @@ fn main() {
         .map(|c| {
             let (p, seq, frames, fps) = (prefix.clone(), seq.clone(), frames.clone(), a.fps);
             std::thread::spawn(move || {
-                let node = wire::create_node::<ipc::Service>(&p).unwrap();
-                let svc = wire::Services::open(&node, &format!("live{c}")).unwrap();
-                let dp =
-                    svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
-                let dn = svc.detections_event.notifier_builder().create().unwrap();
-                let fp = svc
-                    .frames
-                    .publisher_builder()
-                    .initial_max_slice_len(W * H * 3)
-                    .max_loaned_samples(2)
-                    .create()
-                    .unwrap();
-                let fnote = svc.frames_event.notifier_builder().create().unwrap();
-                let t0 = Instant::now();
-                while svc.detections.dynamic_config().number_of_subscribers() == 0
-                    || svc.tracks.dynamic_config().number_of_subscribers() == 0
-                {
-                    assert!(t0.elapsed() < Duration::from_secs(30), "no daemon");
-                    std::thread::sleep(Duration::from_millis(10));
-                }
-                let period = Duration::from_secs_f64(1.0 / fps);
-                let start = Instant::now();
-                for (k, f) in seq.frames.iter().enumerate() {
-                    if let Some(w) = (start + period * k as u32).checked_duration_since(Instant::now()) {
-                        std::thread::sleep(w);
-                    }
-                    let frame_id = k as u64 + 1;
-                    let mut capture_ns = wire::monotonic_ns();
-                    if !frames.is_empty() {
-                        let s = fp.loan_slice_uninit(W * H * 3).unwrap();
-                        let mut s = s.write_from_slice(&frames[k % frames.len()]);
-                        capture_ns = wire::monotonic_ns();
-                        *s.user_header_mut() = wire::FrameHeader {
-                            frame_id,
-                            capture_ns,
-                            width: W as u32,
-                            height: H as u32,
-                            stride: (W * 3) as u32,
-                            pixel_format: wire::WirePixelFormat::Rgb8 as u32,
-                        };
-                        s.send().unwrap();
-                        fnote.notify().unwrap();
-                    }
-                    let s = dp.loan_slice_uninit(f.detections.len()).unwrap();
-                    let mut s = s.write_from_fn(|i| wire::WireDetection::from_core(&f.detections[i]));
-                    *s.user_header_mut() = wire::DetectionListHeader {
-                        frame_id,
-                        capture_ns,
-                        image_width: W as u32,
-                        image_height: H as u32,
-                    };
-                    s.send().unwrap();
-                    dn.notify().unwrap();
-                }
+                gentrack_bench::paced_detector(&p, &format!("live{c}"), &seq, &frames, fps, Duration::ZERO);
                 // Stay until the daemon has read the last lists (they go with the publisher).
                 std::thread::sleep(Duration::from_secs(1));
             })
