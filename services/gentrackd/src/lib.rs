@@ -231,25 +231,18 @@ fn frame_view(f: &FrameSample) -> Option<ImageView<'_>> {
 /// The resolution of the WaitSet's timeout (epoll's, in milliseconds, rounded up).
 const EPOLL_GRAIN: Duration = Duration::from_millis(1);
 
-/// What woke a wait on the camera's WaitSet.
-#[derive(Default)]
-struct Woke {
-    tick: bool,
-}
-
-/// The camera's WaitSet and what is attached to it: the two input listeners and the stats tick.
+/// The camera's WaitSet and the two input listeners attached to it. Housekeeping goes by the
+/// clock (the serving loops bound their waits by when it is due), not by a timer on the WaitSet.
 struct Wake<'w, 'a> {
     waitset: &'w WaitSet<Svc>,
     det: (&'a Listener<Svc>, WaitSetGuard<'w, 'a, Svc>),
     frame: (&'a Listener<Svc>, WaitSetGuard<'w, 'a, Svc>),
-    tick: WaitSetGuard<'w, 'static, Svc>,
 }
 
 impl Wake<'_, '_> {
-    /// Sleeps until an input or the tick arrives, or `timeout`; drains the input events. On
-    /// SIGINT / SIGTERM sets `shutdown`.
-    fn wait(&self, timeout: Duration, shutdown: &AtomicBool) -> Result<Woke> {
-        let mut woke = Woke::default();
+    /// Sleeps until an input arrives, or `timeout`; drains the input events. On SIGINT /
+    /// SIGTERM sets `shutdown`.
+    fn wait(&self, timeout: Duration, shutdown: &AtomicBool) -> Result<()> {
         let r = self
             .waitset
             .wait_and_process_once_with_timeout(
@@ -258,8 +251,6 @@ impl Wake<'_, '_> {
                         let _ = self.det.0.try_wait(|_| {});
                     } else if id.has_event_from(&self.frame.1) {
                         let _ = self.frame.0.try_wait(|_| {});
-                    } else if id.has_event_from(&self.tick) {
-                        woke.tick = true;
                     }
                     CallbackProgression::Continue
                 },
@@ -270,7 +261,7 @@ impl Wake<'_, '_> {
             tracing::info!("termination requested");
             shutdown.store(true, Ordering::Relaxed);
         }
-        Ok(woke)
+        Ok(())
     }
 
     /// Drains input events that came while polling instead of sleeping.
@@ -379,7 +370,6 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         waitset: &waitset,
         det: (&det_listener, waitset.attach_notification(&det_listener).context("attach detections")?),
         frame: (&frame_listener, waitset.attach_notification(&frame_listener).context("attach frames")?),
-        tick: waitset.attach_interval(cfg.stats_interval).context("attach stats interval")?,
     };
 
     let borrowed = AtomicUsize::new(0);
@@ -560,7 +550,13 @@ fn serve_pipelined<'a>(
             }
             let room = depth.saturating_sub(to_track.len());
             more = ingest.receive(books, room, &mut |i| {
-                let _ = to_track.try_send(i);
+                // The channel has room for every list taken and every frame that may be held;
+                // should it still be full, a list dropped here is counted like any overflow.
+                if let Err(e) = to_track.try_send(i) {
+                    if matches!(e.into_inner(), ingest::Input::List(_)) {
+                        validate::bump(&mut books.lock().expect("books").rej.queue_overflow, 1);
+                    }
+                }
             });
         };
         // Closing the channel lets the tracking thread finish the lists in flight, then the
