@@ -440,6 +440,9 @@ impl Tracker {
             .filter(|(t, _)| t.hits >= self.params.min_hits && t.misses == 0)
             .map(|(_, x)| Bbox::from_state(x))
             .collect();
+        if confident.len() < min {
+            return None;
+        }
         let boxes: Vec<Bbox> = dets.iter().map(|d| d.bbox).collect();
         crate::camera::estimate(&confident, &boxes, min)
     }

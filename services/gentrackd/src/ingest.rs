@@ -120,9 +120,9 @@ impl<'a> Ingest<'a> {
     /// Whether a list or frame from node `node` (publisher `publisher` for a list) may feed the
     /// stream: it belongs to the owning detector, or there is none (or the owner's publisher
     /// has left), and then a list makes its detector the owner.
-    fn owns(&mut self, publisher: Option<u128>, node: Option<u128>) -> bool {
+    fn owns(&mut self, publisher: Option<u128>, node: u128) -> bool {
         if let Some((p, n)) = self.owner {
-            if node == Some(n) {
+            if node == n {
                 return true;
             }
             if checked::publisher_alive(&self.svc.detections, p) {
@@ -132,8 +132,8 @@ impl<'a> Ingest<'a> {
             // first list.
             self.owner = None;
         }
-        if let (Some(p), Some(n)) = (publisher, node) {
-            self.owner = Some((p, n));
+        if let Some(p) = publisher {
+            self.owner = Some((p, node));
         }
         true
     }
@@ -175,15 +175,14 @@ impl<'a> Ingest<'a> {
             };
             taken += 1;
             bump(&mut books.lock().expect("books").received, 1);
-            let len = match self.det_bounds.check(&self.svc.detections, &s) {
-                Ok(len) => len,
+            let checked = match self.det_bounds.check(&self.svc.detections, &s) {
+                Ok(c) => c,
                 Err(p) => {
                     self.bad_length(books, "detections", p);
                     continue;
                 }
             };
-            let node = checked::origin_node(&self.svc.detections, &s);
-            if !self.owns(Some(s.origin().value()), node) {
+            if !self.owns(Some(s.origin().value()), checked.node) {
                 self.foreign(books, "detection lists");
                 continue;
             }
@@ -223,7 +222,7 @@ impl<'a> Ingest<'a> {
             };
             self.last_frame_id = Some(header.frame_id);
             let before = b.rej.detections();
-            debug_assert_eq!(s.payload().len(), len);
+            debug_assert_eq!(s.payload().len(), checked.len);
             let detections = validate::detections(s.payload(), &header, self.max_detections, &mut b.rej);
             if b.rej.detections() > before {
                 if let Some(n) = self.limit.hit("detections", now) {
@@ -246,18 +245,18 @@ impl<'a> Ingest<'a> {
                     break;
                 }
             };
-            let len = match self.frame_bounds.check(&self.svc.frames, &f) {
-                Ok(len) => len,
+            let checked = match self.frame_bounds.check(&self.svc.frames, &f) {
+                Ok(c) => c,
                 Err(p) => {
                     self.bad_length(books, "frames", p);
                     continue;
                 }
             };
-            if !self.owns(None, checked::origin_node(&self.svc.frames, &f)) {
+            if !self.owns(None, checked.node) {
                 self.foreign(books, "frames");
                 continue;
             }
-            match validate::frame(f.user_header(), len) {
+            match validate::frame(f.user_header(), checked.len) {
                 Ok(_) => {
                     sink(Input::Frame(Held::new(f, self.borrowed)));
                 }

@@ -286,6 +286,16 @@ struct Housekeeping<'a> {
 }
 
 impl Housekeeping<'_> {
+    /// Runs the housekeeping once `due` has come (by the clock, so a flood that keeps the
+    /// WaitSet busy cannot starve it) and sets the next time.
+    fn run_if_due(&self, due: &mut Instant, ingest: &mut ingest::Ingest<'_>, books: &Mutex<Books>) {
+        let now = Instant::now();
+        if now >= *due {
+            self.run(ingest, books);
+            *due = now + self.cfg.stats_interval;
+        }
+    }
+
     fn run(&self, ingest: &mut ingest::Ingest<'_>, books: &Mutex<Books>) {
         let c = self.node.try_cleanup_dead_nodes();
         if c.cleanups > 0 {
@@ -433,12 +443,8 @@ fn serve_inline(
             publish.send(t, books);
         }
         // Housekeeping once an interval, after the lists at hand are out: it must not delay
-        // them. By the clock, so a flood that keeps the WaitSet busy cannot starve it.
-        let now = Instant::now();
-        if now >= house_due {
-            house.run(&mut ingest, books);
-            house_due = now + cfg.stats_interval;
-        }
+        // them.
+        house.run_if_due(&mut house_due, &mut ingest, books);
         if stop {
             return Ok(());
         }
@@ -531,11 +537,8 @@ fn serve_pipelined<'a>(
         let mut house_due = Instant::now() + cfg.stats_interval;
         let mut more = false;
         let r = loop {
+            house.run_if_due(&mut house_due, &mut ingest, books);
             let now = Instant::now();
-            if now >= house_due {
-                house.run(&mut ingest, books);
-                house_due = now + cfg.stats_interval;
-            }
             if shutdown.load(Ordering::Relaxed) {
                 break Ok(());
             }

@@ -5,7 +5,6 @@
 //! was created (iceoryx2 keeps it in the service's dynamic config, per publisher): every chunk
 //! of its data segment holds that many elements. A sample claiming more is refused unread.
 
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::service::header::payload_header::PayloadHeader;
@@ -23,24 +22,33 @@ pub enum LengthProblem {
     UnknownPublisher,
 }
 
-/// The bounds of a service's publishers, looked up in its dynamic config when a sample of an
-/// unknown publisher arrives and kept (publisher ids are never reused), at most
+/// A sample whose count is within bounds: how many elements it holds, and the node of the
+/// publisher that sent it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Checked {
+    pub len: usize,
+    pub node: u128,
+}
+
+/// The bounds (and nodes) of a service's publishers, looked up in its dynamic config when a
+/// sample of an unknown publisher arrives and kept (publisher ids are never reused), at most
 /// [`Bounds::CAPACITY`] of them.
 #[derive(Debug, Default)]
 pub struct Bounds {
-    known: HashMap<u128, u64>,
+    known: HashMap<u128, (u64, u128)>,
 }
 
 impl Bounds {
     /// Publishers remembered; past it the memory starts again from the service's list.
     pub const CAPACITY: usize = 64;
 
-    /// The checked count of `sample`, whose payload may be read once this is `Ok`.
+    /// The checked count of `sample`, whose payload may be read once this is `Ok`, and the
+    /// node that sent it.
     pub fn check<S, P, U>(
         &mut self,
         factory: &PortFactory<S, [P], U>,
         sample: &Sample<S, [P], U>,
-    ) -> Result<usize, LengthProblem>
+    ) -> Result<Checked, LengthProblem>
     where
         S: Service,
         P: Debug + ZeroCopySend + 'static,
@@ -50,14 +58,14 @@ impl Bounds {
         // peer's to write, the connection is the subscriber's own.
         let origin = sample.origin().value();
         let count = sample.header().number_of_elements();
-        let bound = match self.known.get(&origin) {
-            Some(b) => *b,
+        let (bound, node) = match self.known.get(&origin) {
+            Some(k) => *k,
             None => {
                 if self.known.len() >= Self::CAPACITY {
                     self.known.clear();
                 }
                 factory.dynamic_config().list_publishers(|d| {
-                    self.known.insert(d.publisher_id.value(), d.max_slice_len as u64);
+                    self.known.insert(d.publisher_id.value(), (d.max_slice_len as u64, d.node_id.value()));
                     CallbackProgression::Continue
                 });
                 *self.known.get(&origin).ok_or(LengthProblem::UnknownPublisher)?
@@ -66,27 +74,8 @@ impl Bounds {
         if count > bound {
             return Err(LengthProblem::TooLong { count, bound });
         }
-        Ok(count as usize)
+        Ok(Checked { len: count as usize, node })
     }
-}
-
-/// The node that sent `sample`, as the service lists its publishers (None once it left).
-pub fn origin_node<S, P, U>(factory: &PortFactory<S, [P], U>, sample: &Sample<S, [P], U>) -> Option<u128>
-where
-    S: Service,
-    P: Debug + ZeroCopySend + 'static,
-    U: Debug + ZeroCopySend + 'static,
-{
-    let origin = sample.origin().value();
-    let mut node = None;
-    factory.dynamic_config().list_publishers(|d| {
-        if d.publisher_id.value() == origin {
-            node = Some(d.node_id.value());
-            return CallbackProgression::Stop;
-        }
-        CallbackProgression::Continue
-    });
-    node
 }
 
 /// Whether the publisher `id` is still connected to the service and its process alive. A
@@ -110,28 +99,6 @@ where
         CallbackProgression::Stop
     });
     alive
-}
-
-/// Receives the next sample whose count is within bounds; refused ones are handed to `refused`
-/// (they are dropped unread). `Ok(None)` when nothing waits.
-pub fn receive_checked<S, P, U>(
-    sub: &Subscriber<S, [P], U>,
-    factory: &PortFactory<S, [P], U>,
-    bounds: &mut Bounds,
-    refused: &mut dyn FnMut(LengthProblem),
-) -> Result<Option<Sample<S, [P], U>>, iceoryx2::port::ReceiveError>
-where
-    S: Service,
-    P: Debug + ZeroCopySend + 'static,
-    U: Debug + ZeroCopySend + 'static,
-{
-    while let Some(s) = sub.receive()? {
-        match bounds.check(factory, &s) {
-            Ok(_) => return Ok(Some(s)),
-            Err(p) => refused(p),
-        }
-    }
-    Ok(None)
 }
 
 /// Overwrites the element count in a loaned sample's header, as a hostile publisher can: for
@@ -183,8 +150,15 @@ mod tests {
                 assert_eq!(s.header().number_of_elements(), c, "the count's offset in the header");
             }
             s.send().unwrap();
-            let got = receive_checked(&sub, &svc.detections, &mut bounds, &mut |p| refused.push(p)).unwrap();
-            assert_eq!(got.map(|s| s.payload().len()), forged.map_or(Some(4), |c| (c <= 4).then_some(c as usize)));
+            let got = sub.receive().unwrap().expect("sent");
+            match bounds.check(&svc.detections, &got) {
+                Ok(c) => {
+                    assert_eq!(got.payload().len(), c.len);
+                    assert_eq!(c.node, node.id().value());
+                    assert_eq!(Some(c.len), forged.map_or(Some(4), |f| (f <= 4).then_some(f as usize)));
+                }
+                Err(p) => refused.push(p),
+            }
         }
         assert_eq!(
             refused,

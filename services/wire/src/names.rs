@@ -8,34 +8,34 @@ pub const MAX_PREFIX_LEN: usize = 64;
 /// Longest camera name: it is part of every service name (`gentrack/<camera>/detections`).
 pub const MAX_CAMERA_LEN: usize = 64;
 
+/// What is wrong with `name` for a rule of `max` bytes of letters, digits and `extra`
+/// (`allowed` says which, for the message); None when nothing is.
+fn problem(name: &str, max: usize, extra: &[u8], allowed: &'static str) -> Option<&'static str> {
+    if name.is_empty() {
+        Some("is empty")
+    } else if name.len() > max {
+        Some("is longer than 64 characters")
+    } else if !name.bytes().all(|b| b.is_ascii_alphanumeric() || extra.contains(&b)) {
+        Some(allowed)
+    } else {
+        None
+    }
+}
+
 /// Checks an iceoryx2 global prefix: 1 to [`MAX_PREFIX_LEN`] letters, digits, '_', '-' or '.'.
 pub fn check_prefix(prefix: &str) -> Result<(), WireError> {
-    let bad = |reason| Err(WireError::BadPrefix { prefix: prefix.to_string(), reason });
-    if prefix.is_empty() {
-        return bad("is empty");
+    match problem(prefix, MAX_PREFIX_LEN, b"_-.", "may hold only letters, digits, '_', '-' and '.'") {
+        Some(reason) => Err(WireError::BadPrefix { prefix: prefix.to_string(), reason }),
+        None => Ok(()),
     }
-    if prefix.len() > MAX_PREFIX_LEN {
-        return bad("is longer than 64 characters");
-    }
-    if !prefix.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-' || b == b'.') {
-        return bad("may hold only letters, digits, '_', '-' and '.'");
-    }
-    Ok(())
 }
 
 /// Checks a camera name: 1 to [`MAX_CAMERA_LEN`] letters, digits, '_' or '-'.
 pub fn check_camera(name: &str) -> Result<(), WireError> {
-    let bad = |reason| Err(WireError::BadCamera { name: name.to_string(), reason });
-    if name.is_empty() {
-        return bad("is empty");
+    match problem(name, MAX_CAMERA_LEN, b"_-", "may hold only letters, digits, '_' and '-'") {
+        Some(reason) => Err(WireError::BadCamera { name: name.to_string(), reason }),
+        None => Ok(()),
     }
-    if name.len() > MAX_CAMERA_LEN {
-        return bad("is longer than 64 characters");
-    }
-    if !name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
-        return bad("may hold only letters, digits, '_' and '-'");
-    }
-    Ok(())
 }
 
 #[cfg(test)]

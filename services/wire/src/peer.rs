@@ -4,7 +4,7 @@
 //! snapshot (a service only the daemon may publish on, see [`crate::Services`]), and
 //! [`TrackFeed`] passes on lists from that publisher alone, counting and logging the others.
 
-use crate::checked::{Bounds, LengthProblem};
+use crate::checked::Bounds;
 use crate::{Services, StatsSnapshot, TrackListHeader, WireError, WireTrack, TRACK_BUFFER};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
@@ -136,13 +136,10 @@ impl<'a, S: Service> TrackFeed<'a, S> {
                     })
                 }
             };
-            match self.bounds.check(&self.svc.tracks, &s) {
-                Ok(_) => {}
-                Err(LengthProblem::TooLong { .. } | LengthProblem::UnknownPublisher) => {
-                    self.counts.bad_length += 1;
-                    self.warn("track list with a forged length dropped");
-                    continue;
-                }
+            if self.bounds.check(&self.svc.tracks, &s).is_err() {
+                self.counts.bad_length += 1;
+                self.warn("track list with a forged length dropped");
+                continue;
             }
             let origin = s.origin().value();
             let list = TrackList { header: *s.user_header(), tracks: s.payload().to_vec() };
