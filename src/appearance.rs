@@ -105,6 +105,16 @@ impl<'a> ImageView<'a> {
         [self.data.as_ptr() as usize, self.data.len(), self.width, self.height, self.stride]
     }
 
+    /// R, G, B at a pixel (grey repeated for `Gray8`), coordinates clamped to the image.
+    pub fn rgb(&self, x: usize, y: usize) -> [u8; 3] {
+        let i = y.min(self.height - 1) * self.stride + x.min(self.width - 1) * self.format.bytes_per_pixel();
+        match self.format {
+            PixelFormat::Gray8 => [self.data[i]; 3],
+            PixelFormat::Rgb8 => [self.data[i], self.data[i + 1], self.data[i + 2]],
+            PixelFormat::Bgr8 => [self.data[i + 2], self.data[i + 1], self.data[i]],
+        }
+    }
+
     /// Luma at a pixel, coordinates clamped to the image.
     #[inline]
     fn luma(&self, x: isize, y: isize) -> f32 {

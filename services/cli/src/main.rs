@@ -7,6 +7,7 @@ mod files;
 mod ipc;
 mod sim;
 mod track;
+mod web;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -36,6 +37,9 @@ enum Cmd {
     Dashboard(dash::DashArgs),
     /// Plot the daemon's HdrHistogram log as an SVG latency distribution.
     Plot(dash::PlotArgs),
+    /// Serve a live page per camera: the frame with every track's box, id and trail, the herd,
+    /// alerts, latency and frame rate.
+    Web(web::WebArgs),
     /// Generate a synthetic sequence with ground truth and noisy detections.
     Sim(sim::Args),
 }
@@ -58,6 +62,7 @@ fn main() -> ExitCode {
         Cmd::Stats(a) => ipc::stats(a),
         Cmd::Dashboard(a) => dash::dashboard(a),
         Cmd::Plot(a) => dash::plot(a),
+        Cmd::Web(a) => web::web(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -89,35 +89,7 @@ pub fn frame_order(last: Option<u64>, id: u64) -> FrameOrder {
     }
 }
 
-/// Why a frame was set aside.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FrameProblem {
-    /// Unknown pixel format number.
-    UnknownPixelFormat,
-    /// Zero size, a side above [`wire::MAX_FRAME_SIDE`], a stride below a row or above
-    /// [`MAX_STRIDE_PAD`] past it, or a payload shorter than the header says.
-    BadSize,
-}
-
-/// Most padding a row may have past its pixels.
-pub const MAX_STRIDE_PAD: u64 = 4096;
-
-/// Checks a frame header against its payload length (a length already checked against what
-/// its publisher could loan, see `gentrack_wire::checked`).
-pub fn frame(h: &wire::FrameHeader, payload_len: usize) -> Result<wire::WirePixelFormat, FrameProblem> {
-    let fmt = wire::WirePixelFormat::from_u32(h.pixel_format).ok_or(FrameProblem::UnknownPixelFormat)?;
-    let bpp = fmt.to_core().bytes_per_pixel() as u64;
-    let (w, ht, stride) = (h.width as u64, h.height as u64, h.stride as u64);
-    let side = wire::MAX_FRAME_SIDE as u64;
-    // Every product here is below 2^14 * 2^14 * 3 + 2^26: no overflow once the sides are capped.
-    if w == 0 || ht == 0 || w > side || ht > side || stride < w * bpp || stride > w * bpp + MAX_STRIDE_PAD {
-        return Err(FrameProblem::BadSize);
-    }
-    if (payload_len as u64) < stride * (ht - 1) + w * bpp {
-        return Err(FrameProblem::BadSize);
-    }
-    Ok(fmt)
-}
+pub use wire::checked::{frame, FrameProblem, MAX_STRIDE_PAD};
 
 /// At most one log line per kind per interval, with the count since the last line.
 #[derive(Debug)]

@@ -46,6 +46,19 @@ pub struct Settings {
     /// An animal unseen this long is considered gone and its record is closed (seconds).
     #[serde(default = "default_gone")]
     pub gone_after_s: f64,
+    /// An animal counts as present now when a track list showed it this recently (seconds):
+    /// long enough to bridge a detector missing it for a few frames, short enough that an id
+    /// the tracker replaced stops counting soon.
+    #[serde(default = "default_present")]
+    pub present_s: f64,
+    /// Entering or leaving a zone counts only after the animal has been inside (or outside)
+    /// this long without a break (seconds), so a box jittering on a zone's edge does not
+    /// flicker in and out. The stay is timed from the first moment inside.
+    #[serde(default = "default_dwell")]
+    pub zone_dwell_s: f64,
+    /// Pixels per metre in the camera's image, if known: distances are then reported in metres.
+    #[serde(default)]
+    pub pixels_per_metre: Option<f64>,
     /// Zones.
     #[serde(default)]
     pub zones: Vec<Zone>,
@@ -63,6 +76,12 @@ fn default_feeding_hours() -> f64 {
 fn default_gone() -> f64 {
     60.0
 }
+fn default_present() -> f64 {
+    2.0
+}
+fn default_dwell() -> f64 {
+    1.0
+}
 
 impl Default for Settings {
     fn default() -> Self {
@@ -71,6 +90,9 @@ impl Default for Settings {
             max_lying_minutes: default_lying_minutes(),
             max_hours_without_feeding: default_feeding_hours(),
             gone_after_s: default_gone(),
+            present_s: default_present(),
+            zone_dwell_s: default_dwell(),
+            pixels_per_metre: None,
             zones: Vec::new(),
         }
     }
@@ -84,10 +106,17 @@ impl Settings {
             ("max_lying_minutes", self.max_lying_minutes),
             ("max_hours_without_feeding", self.max_hours_without_feeding),
             ("gone_after_s", self.gone_after_s),
+            ("present_s", self.present_s),
         ] {
             if !positive(v) {
                 return Err(format!("{name} must be a finite value > 0"));
             }
+        }
+        if !(self.zone_dwell_s.is_finite() && self.zone_dwell_s >= 0.0) {
+            return Err("zone_dwell_s must be a finite value >= 0".into());
+        }
+        if self.pixels_per_metre.is_some_and(|v| !positive(v)) {
+            return Err("pixels_per_metre must be a finite value > 0".into());
         }
         for z in &self.zones {
             if z.polygon.len() < 3 {
@@ -115,13 +144,21 @@ pub fn inside(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
     c
 }
 
-/// One observed animal in a track list: id, box centre (x, y) and class id.
+/// One observed animal in a track list: id, box centre (x, y), box size and class id.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sighting {
     pub id: u64,
     pub x: f64,
     pub y: f64,
+    pub w: f64,
+    pub h: f64,
     pub class_id: i32,
+}
+
+impl From<&gentrack_wire::WireTrack> for Sighting {
+    fn from(t: &gentrack_wire::WireTrack) -> Self {
+        Sighting { id: t.id, x: t.x + t.w / 2.0, y: t.y + t.h / 2.0, w: t.w, h: t.h, class_id: t.class_id }
+    }
 }
 
 /// Everything known about one animal.
@@ -133,6 +170,9 @@ pub struct Animal {
     pub lying_s: f64,
     pub standing_s: f64,
     pub distance_px: f64,
+    /// Distance in metres, when the camera's `pixels_per_metre` is set.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_m: Option<f64>,
     pub zone_s: BTreeMap<String, f64>,
     pub feeding_visits: u32,
     #[serde(skip)]
@@ -142,7 +182,16 @@ pub struct Animal {
     #[serde(skip)]
     last_pos: (f64, f64),
     #[serde(skip)]
+    last_size: (f64, f64),
+    /// A newer id took over where this one was last seen: the tracker lost this animal and
+    /// found it again under a new id, so it no longer counts as present.
+    #[serde(skip)]
+    replaced: bool,
+    #[serde(skip)]
     zones_now: Vec<bool>,
+    /// Per zone, since when the animal has been on the other side of it than `zones_now` says.
+    #[serde(skip)]
+    zone_changed: Vec<Option<f64>>,
     #[serde(skip)]
     lying_alerted: bool,
     #[serde(skip)]
@@ -171,7 +220,10 @@ pub enum Event {
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct HerdSummary {
     pub t_s: f64,
+    /// Animals present now (see `Settings::present_s`).
     pub animals: usize,
+    /// Records still open: animals present and those unseen for less than `gone_after_s`.
+    pub followed: usize,
     pub lying_now: usize,
     pub zone_occupancy: BTreeMap<String, usize>,
     pub per_animal: Vec<Animal>,
@@ -200,6 +252,7 @@ impl Monitor {
         let dt = self.last_t.map(|l| (t_s - l).clamp(0.0, 5.0)).unwrap_or(0.0);
         self.last_t = Some(t_s);
         let s = &self.settings;
+        let mut arrived = Vec::new();
         for o in seen {
             let new = !self.animals.contains_key(&o.id);
             let a = self.animals.entry(o.id).or_insert_with(|| Animal {
@@ -209,11 +262,14 @@ impl Monitor {
                 last_feeding_s: t_s,
                 last_pos: (o.x, o.y),
                 zones_now: vec![false; s.zones.len()],
+                zone_changed: vec![None; s.zones.len()],
+                distance_m: s.pixels_per_metre.map(|_| 0.0),
                 ..Default::default()
             });
             if new {
                 ev.push(Event::Arrived { t_s, id: o.id });
             } else {
+                a.replaced = false;
                 let step = dt.min(t_s - a.last_seen_s);
                 if o.class_id == s.lying_class {
                     a.lying_s += step;
@@ -225,10 +281,18 @@ impl Monitor {
                         *a.zone_s.entry(z.name.clone()).or_insert(0.0) += step;
                     }
                 }
-                a.distance_px += ((o.x - a.last_pos.0).powi(2) + (o.y - a.last_pos.1).powi(2)).sqrt();
+                let d = ((o.x - a.last_pos.0).powi(2) + (o.y - a.last_pos.1).powi(2)).sqrt();
+                a.distance_px += d;
+                if let (Some(m), Some(ppm)) = (a.distance_m.as_mut(), s.pixels_per_metre) {
+                    *m += d / ppm;
+                }
             }
             a.last_seen_s = t_s;
             a.last_pos = (o.x, o.y);
+            a.last_size = (o.w, o.h);
+            if new {
+                arrived.push((o.id, o.x, o.y));
+            }
             // Lying streaks.
             if o.class_id == s.lying_class {
                 let since = *a.lying_since.get_or_insert(t_s);
@@ -241,29 +305,61 @@ impl Monitor {
                 a.lying_since = None;
                 a.lying_alerted = false;
             }
-            // Zones.
+            // Zones, with a dwell: a side counts once the animal has stayed on it long enough.
             for (k, z) in s.zones.iter().enumerate() {
-                let now = inside(&z.polygon, o.x, o.y);
-                if now && !a.zones_now[k] {
-                    self.zone_entered.insert((o.id, k), t_s);
-                    ev.push(Event::EnteredZone { t_s, id: o.id, zone: z.name.clone() });
-                    if z.kind == ZoneKind::Feeding {
-                        a.feeding_visits += 1;
+                let raw = inside(&z.polygon, o.x, o.y);
+                let since = if raw == a.zones_now[k] {
+                    a.zone_changed[k] = None;
+                    None
+                } else {
+                    Some(*a.zone_changed[k].get_or_insert(t_s))
+                };
+                let flip = since.filter(|&t0| t_s - t0 >= s.zone_dwell_s);
+                if let Some(t0) = flip {
+                    a.zone_changed[k] = None;
+                    a.zones_now[k] = raw;
+                    // Zone time went by the side counted until now; put right what the dwell
+                    // credited to the wrong side.
+                    let late = t_s - t0;
+                    let zs = a.zone_s.entry(z.name.clone()).or_insert(0.0);
+                    *zs = if raw { *zs + late } else { (*zs - late).max(0.0) };
+                    if raw {
+                        self.zone_entered.insert((o.id, k), t0);
+                        ev.push(Event::EnteredZone { t_s: t0, id: o.id, zone: z.name.clone() });
+                        if z.kind == ZoneKind::Feeding {
+                            a.feeding_visits += 1;
+                        }
+                    } else {
+                        let entered = self.zone_entered.remove(&(o.id, k)).unwrap_or(t0);
+                        ev.push(Event::LeftZone { t_s: t0, id: o.id, zone: z.name.clone(), stayed_s: t0 - entered });
                     }
-                } else if !now && a.zones_now[k] {
-                    let since = self.zone_entered.remove(&(o.id, k)).unwrap_or(t_s);
-                    ev.push(Event::LeftZone { t_s, id: o.id, zone: z.name.clone(), stayed_s: t_s - since });
                 }
-                if now && z.kind == ZoneKind::Feeding {
+                if a.zones_now[k] && z.kind == ZoneKind::Feeding {
                     a.last_feeding_s = t_s;
                     a.feeding_alerted = false;
                 }
-                a.zones_now[k] = now;
             }
             let hours = (t_s - a.last_feeding_s) / 3600.0;
             if hours > s.max_hours_without_feeding && !a.feeding_alerted {
                 a.feeding_alerted = true;
                 ev.push(Event::NoFeeding { t_s, id: o.id, hours });
+            }
+        }
+        // A new id born within its own box of where another was last seen (or is now) takes
+        // over from the nearest such, as far as counting goes: the tracker lost that animal and
+        // found it again under a new id. Should the other be shown again, it counts again.
+        for (id, x, y) in arrived {
+            let near = self
+                .animals
+                .values_mut()
+                .filter(|a| a.id != id && !a.replaced)
+                .filter(|a| (a.last_pos.0 - x).abs() <= a.last_size.0 && (a.last_pos.1 - y).abs() <= a.last_size.1)
+                .min_by(|a, b| {
+                    let d = |a: &Animal| (a.last_pos.0 - x).powi(2) + (a.last_pos.1 - y).powi(2);
+                    d(a).total_cmp(&d(b))
+                });
+            if let Some(a) = near {
+                a.replaced = true;
             }
         }
         let gone: Vec<u64> =
@@ -277,14 +373,16 @@ impl Monitor {
         ev
     }
 
-    /// The herd now.
+    /// The herd now: the animals present (shown within `present_s`), how many of them lie,
+    /// and how many are in each zone; every open record is in `per_animal`.
     pub fn summary(&self, t_s: f64) -> HerdSummary {
         let mut occ = BTreeMap::new();
         for z in &self.settings.zones {
             occ.insert(z.name.clone(), 0);
         }
-        let mut lying = 0;
-        for a in self.animals.values() {
+        let (mut present, mut lying) = (0, 0);
+        for a in self.animals.values().filter(|a| t_s - a.last_seen_s <= self.settings.present_s && !a.replaced) {
+            present += 1;
             if a.lying_since.is_some() {
                 lying += 1;
             }
@@ -296,11 +394,17 @@ impl Monitor {
         }
         HerdSummary {
             t_s,
-            animals: self.animals.len(),
+            animals: present,
+            followed: self.animals.len(),
             lying_now: lying,
             zone_occupancy: occ,
             per_animal: self.animals.values().cloned().collect(),
         }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
     }
 
     /// The record of animal `id`, if it is being followed.
@@ -356,7 +460,7 @@ mod tests {
                 11..=20 => (50.0 + 10.0 * (t - 10) as f64, 1),
                 _ => (150.0, 2),
             };
-            events.extend(m.update(t as f64, &[Sighting { id: 7, x, y: 50.0, class_id: class }]));
+            events.extend(m.update(t as f64, &[Sighting { id: 7, x, y: 50.0, w: 20.0, h: 20.0, class_id: class }]));
         }
         let a = m.animal(7).unwrap();
         assert!((a.standing_s - 20.0).abs() < 1e-9, "{}", a.standing_s);
@@ -373,6 +477,45 @@ mod tests {
         let ev = m.update(200.0, &[]);
         assert!(matches!(&ev[0], Event::Gone { animal, .. } if animal.id == 7));
         assert_eq!(m.summary(200.0).animals, 0);
+    }
+
+    #[test]
+    fn a_box_on_a_zone_edge_does_not_flicker() {
+        let mut m = Monitor::new(settings()).unwrap();
+        let mut events = Vec::new();
+        // 10 Hz, jittering across the feeding zone's edge at x = 100 for 5 s, then inside.
+        for k in 0..100 {
+            let x = if k < 50 {
+                if k % 2 == 0 {
+                    99.0
+                } else {
+                    101.0
+                }
+            } else {
+                50.0
+            };
+            events.extend(m.update(k as f64 / 10.0, &[Sighting { id: 1, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1 }]));
+        }
+        let zone_events: Vec<&Event> =
+            events.iter().filter(|e| matches!(e, Event::EnteredZone { .. } | Event::LeftZone { .. })).collect();
+        assert_eq!(zone_events.len(), 1, "{zone_events:?}");
+        assert!(matches!(zone_events[0], Event::EnteredZone { t_s, .. } if (*t_s - 5.0).abs() < 1e-9));
+    }
+
+    #[test]
+    fn only_animals_seen_lately_are_present() {
+        let mut m = Monitor::new(Settings { pixels_per_metre: Some(50.0), ..settings() }).unwrap();
+        // The tracker replaced id 1 by id 2 at 5 s, where 1 was last seen: one animal, two
+        // records for a while.
+        for k in 0..=100 {
+            let t = k as f64 / 10.0;
+            let id = if t < 5.0 { 1 } else { 2 };
+            m.update(t, &[Sighting { id, x: 400.0 + 10.0 * t, y: 50.0, w: 20.0, h: 20.0, class_id: 1 }]);
+        }
+        let s = m.summary(10.0);
+        assert_eq!((s.animals, s.followed), (1, 2));
+        let a = m.animal(2).unwrap();
+        assert!((a.distance_m.unwrap() - 50.0 / 50.0).abs() < 1e-6, "{:?}", a.distance_m);
     }
 
     #[test]

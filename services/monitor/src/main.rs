@@ -36,6 +36,9 @@ struct Args {
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
+    /// Check the --config file (zones, limits) and exit: 0 when it is valid.
+    #[arg(long, requires = "config")]
+    check_config: bool,
 }
 
 fn settings(path: &Option<PathBuf>) -> Result<Settings> {
@@ -45,7 +48,15 @@ fn settings(path: &Option<PathBuf>) -> Result<Settings> {
 }
 
 fn run(a: Args) -> Result<()> {
-    let mut monitor = Monitor::new(settings(&a.config)?).map_err(|e| anyhow!("settings: {e}"))?;
+    let settings = settings(&a.config)?;
+    let path = a.config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    let mut monitor = Monitor::new(settings).map_err(|e| anyhow!("{path}: {e}"))?;
+    if a.check_config {
+        let s = monitor.settings();
+        let zones: Vec<&str> = s.zones.iter().map(|z| z.name.as_str()).collect();
+        println!("{path}: valid; {} zones ({}), lying class {}", zones.len(), zones.join(", "), s.lying_class);
+        return Ok(());
+    }
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svc = wire::Services::open(&node, &a.camera)?;
@@ -78,19 +89,19 @@ fn run(a: Args) -> Result<()> {
             }
             let t = l.header.capture_ns as f64 / 1e9;
             t_last = t;
-            let seen: Vec<Sighting> = l
-                .tracks
-                .iter()
-                .map(|k| Sighting { id: k.id, x: k.x + k.w / 2.0, y: k.y + k.h / 2.0, class_id: k.class_id })
-                .collect();
+            let seen: Vec<Sighting> = l.tracks.iter().map(Sighting::from).collect();
             let mut write = || -> Result<()> {
+                let time = wall_clock(l.header.capture_ns);
                 for e in monitor.update(t, &seen) {
-                    writeln!(out, "{}", serde_json::to_string(&e)?)?;
+                    let mut v = serde_json::to_value(&e)?;
+                    v["time"] = time.clone().into();
+                    writeln!(out, "{v}")?;
                 }
                 let due = *next_summary.get_or_insert(t + a.summary_every);
                 if t >= due {
                     let mut v = serde_json::to_value(monitor.summary(t))?;
                     v["event"] = "herd_summary".into();
+                    v["time"] = time.into();
                     writeln!(out, "{v}")?;
                     out.flush()?;
                     next_summary = Some(due + a.summary_every);
@@ -129,6 +140,14 @@ fn run(a: Args) -> Result<()> {
     writeln!(out, "{v}")?;
     out.flush()?;
     Ok(())
+}
+
+/// A monotonic capture stamp as wall-clock time (RFC 3339, UTC), so a farmer's log reads in
+/// dates; `t_s` beside it stays on the monotonic clock, which never jumps.
+fn wall_clock(capture_ns: u64) -> String {
+    let age = wire::monotonic_ns().saturating_sub(capture_ns);
+    let at = std::time::SystemTime::now() - Duration::from_nanos(age);
+    humantime::format_rfc3339_millis(at).to_string()
 }
 
 fn main() -> ExitCode {

@@ -34,15 +34,21 @@ fn lying_and_zone_time_on_the_sim_barn() {
         let out =
             t.step(&FrameInput { frame: k as u64 + 1, detections: &f.detections, image: Some(img), image_size: None });
         let ts = k as f64 / fps;
-        let seen: Vec<Sighting> =
-            out.tracks.iter().map(|o| Sighting { id: o.id, x: o.bbox.u, y: o.bbox.v, class_id: o.class_id }).collect();
+        let seen: Vec<Sighting> = out
+            .tracks
+            .iter()
+            .map(|o| Sighting { id: o.id, x: o.bbox.u, y: o.bbox.v, w: o.bbox.w, h: o.bbox.h, class_id: o.class_id })
+            .collect();
         for e in tracked.update(ts, &seen) {
             if let Event::Gone { animal, .. } = e {
                 closed.0.push(*animal);
             }
         }
-        let gt: Vec<Sighting> =
-            f.gt.iter().map(|g| Sighting { id: g.id, x: g.bbox.u, y: g.bbox.v, class_id: g.class_id }).collect();
+        let gt: Vec<Sighting> = f
+            .gt
+            .iter()
+            .map(|g| Sighting { id: g.id, x: g.bbox.u, y: g.bbox.v, w: g.bbox.w, h: g.bbox.h, class_id: g.class_id })
+            .collect();
         for e in truth.update(ts, &gt) {
             if let Event::Gone { animal, .. } = e {
                 closed.1.push(*animal);
@@ -74,4 +80,45 @@ fn lying_and_zone_time_on_the_sim_barn() {
     // still tracked: the herd plus the ids of broken tracks not yet gone (16 for 12 cows when
     // this was written), never fewer than the herd less one.
     assert!(a.animals + 1 >= b.animals && 2 * a.animals <= 3 * b.animals, "{} vs {} animals", a.animals, b.animals);
+}
+
+/// The demo's barn (seed 1, 900 frames at 15 fps), tracked from its rendered frames as the demo
+/// does: after a second of warm-up the animals present now are the cows in the scene, give or
+/// take one, in every second, and exactly in four seconds of five. (The ids ever seen, which
+/// the count used to show, reach 22 for the 12 cows.) What is left are duplicate tracks the
+/// tracker keeps on one cow for a few seconds (at 15 s and 38-45 s here): the count cannot
+/// tell them from two cows side by side.
+#[test]
+fn the_herd_count_is_the_scene_count_in_every_second() {
+    let seq = generate(Scene::Barn, 900, 1);
+    let fps = seq.fps as usize;
+    let mut m = Monitor::new(Settings::default()).unwrap();
+    let mut t = Tracker::new(Params::default(), 0).unwrap();
+    let mut buf = Vec::new();
+    let mut ever = std::collections::BTreeSet::new();
+    let mut wrong = Vec::new();
+    for (k, f) in seq.frames.iter().enumerate() {
+        render(&seq, k, &mut buf);
+        let img = ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap();
+        let out =
+            t.step(&FrameInput { frame: k as u64 + 1, detections: &f.detections, image: Some(img), image_size: None });
+        let ts = k as f64 / fps as f64;
+        let seen: Vec<Sighting> = out
+            .tracks
+            .iter()
+            .map(|o| Sighting { id: o.id, x: o.bbox.u, y: o.bbox.v, w: o.bbox.w, h: o.bbox.h, class_id: o.class_id })
+            .collect();
+        ever.extend(seen.iter().map(|s| s.id));
+        m.update(ts, &seen);
+        if k % fps == 0 && k >= fps {
+            let (got, want) = (m.summary(ts).animals, f.gt.len());
+            if got != want {
+                wrong.push((k / fps, got, want));
+            }
+        }
+    }
+    eprintln!("ids ever seen {}, cows {}", ever.len(), seq.frames[0].gt.len());
+    eprintln!("seconds where the count was wrong (second, counted, true): {wrong:?}");
+    assert!(wrong.iter().all(|&(_, got, want)| got.abs_diff(want) <= 1), "{wrong:?}");
+    assert!(wrong.len() * 5 <= 59, "{} of 59 seconds wrong: {wrong:?}", wrong.len());
 }
