@@ -35,6 +35,12 @@ pub struct Args {
     /// Keep the outputs (tracks, monitor JSON lines, latency log) here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Where the live web view listens (loopback by default).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    listen: String,
+    /// Do not start the web view.
+    #[arg(long)]
+    no_web: bool,
 }
 
 fn sibling(name: &str) -> Result<PathBuf> {
@@ -68,14 +74,19 @@ impl Kid {
     }
 }
 
-fn last_summary(path: &Path) -> Option<serde_json::Value> {
-    let f = std::fs::File::open(path).ok()?;
-    std::io::BufReader::new(f)
-        .lines()
-        .map_while(Result::ok)
-        .filter(|l| l.contains("\"herd_summary\""))
-        .last()
-        .and_then(|l| serde_json::from_str(&l).ok())
+/// The monitor's last herd summary and its alerts so far, in a farmer's words.
+fn monitor_lines(path: &Path) -> (Option<serde_json::Value>, Vec<String>) {
+    let Ok(f) = std::fs::File::open(path) else { return (None, Vec::new()) };
+    let (mut herd, mut alerts) = (None, Vec::new());
+    for l in std::io::BufReader::new(f).lines().map_while(Result::ok) {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(&l) else { continue };
+        if v["event"] == "herd_summary" {
+            herd = Some(v);
+        } else if let Some(t) = crate::web::alert_text(&v) {
+            alerts.push(t);
+        }
+    }
+    (herd, alerts)
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -115,6 +126,34 @@ pub fn run(a: Args) -> Result<()> {
         "gentrack-monitor",
     );
 
+    // The web view, fed by the same track lists and frames; it prints its address first.
+    let web = if a.no_web {
+        None
+    } else {
+        let mut c = Command::new(std::env::current_exe().context("locating gentrack")?)
+            .args(["web", "--camera", camera, "--iox-prefix", &prefix, "--monitor", "live", "--listen", &a.listen])
+            .arg("--zones")
+            .arg(&monitor_cfg)
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(dir.join("web.log"))?)
+            .spawn()
+            .context("starting gentrack web")?;
+        let mut line = String::new();
+        let out = c.stdout.take().expect("piped");
+        std::io::BufReader::new(out).read_line(&mut line)?;
+        match line.split_whitespace().find(|w| w.starts_with("http://")) {
+            Some(url) => Some((Kid(c, "gentrack web"), url.to_string())),
+            None => {
+                let _ = c.wait();
+                eprintln!(
+                    "gentrack demo: the web view did not start (see {}); --listen another address or --no-web",
+                    dir.join("web.log").display()
+                );
+                None
+            }
+        }
+    };
+
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svc = wire::Services::open(&node, camera)?;
     // Track lists of gentrackd's own publisher only, and its stats.
@@ -123,7 +162,7 @@ pub fn run(a: Args) -> Result<()> {
     let tick = waitset.attach_interval(Duration::from_millis(500))?;
     let t0 = Instant::now();
     while svc.detections.dynamic_config().number_of_subscribers() == 0
-        || svc.tracks.dynamic_config().number_of_subscribers() < 2
+        || svc.tracks.dynamic_config().number_of_subscribers() < 2 + web.is_some() as usize
     {
         if t0.elapsed() > Duration::from_secs(20) {
             bail!("gentrackd or the monitor did not come up (see {})", dir.join("gentrackd.log").display());
@@ -213,17 +252,22 @@ pub fn run(a: Args) -> Result<()> {
             snap = *st;
         }
         let (hota, idf1) = score(&res, last_frame).unwrap_or((0.0, 0.0));
-        let herd = last_summary(&dir.join("monitor.jsonl"));
+        let (herd, alerts) = monitor_lines(&dir.join("monitor.jsonl"));
         let herd_line = herd
             .map(|h| {
                 format!(
-                    "cows followed {} | lying now {} | in feeding alley {}",
+                    "cows present now {} | lying now {} | in feeding alley {}",
                     h["animals"], h["lying_now"], h["zone_occupancy"]["feeding-alley"]
                 )
             })
             .unwrap_or_else(|| "waiting for the first herd summary".into());
+        let alert_line = match alerts.as_slice() {
+            [] => "none".to_string(),
+            a => format!("{} ({} in all)", a[a.len() - 1], a.len()),
+        };
+        let web_line = web.as_ref().map(|(_, u)| format!("  web view: {u}\n")).unwrap_or_default();
         let text = format!(
-            "gentrack demo  t={:>5.1}s  frame {last_frame}/{}\n  daemon: {:.1} fps | e2e p50 {:.0} us p99 {:.0} us | step p50 {:.0} us | no-frame {} | rejected {}\n  accuracy so far: HOTA {hota:.2}  IDF1 {idf1:.2}\n  monitor: {herd_line}\n",
+            "gentrack demo  t={:>5.1}s  frame {last_frame}/{}\n  daemon: {:.1} fps | e2e p50 {:.0} us p99 {:.0} us | step p50 {:.0} us | no-frame {} | rejected {}\n  accuracy so far: HOTA {hota:.2}  IDF1 {idf1:.2}\n  monitor: {herd_line}\n  alerts: {alert_line}\n{web_line}",
             start.elapsed().as_secs_f64(),
             seq.frames.len(),
             snap.fps,
@@ -264,6 +308,9 @@ pub fn run(a: Args) -> Result<()> {
         last_frame = last_frame.max(id);
     })?;
     monitor.stop()?;
+    if let Some((w, _)) = web {
+        w.stop()?;
+    }
     daemon.stop()?;
     std::fs::write(dir.join("tracks.txt"), &res)?;
     let (hota, idf1) = score(&res, last_frame).unwrap_or((0.0, 0.0));

@@ -42,7 +42,7 @@ pub struct WebArgs {
     /// Widest JPEG sent to a browser, in pixels (frames are downscaled by a whole factor).
     #[arg(long, default_value_t = 960)]
     max_width: usize,
-    /// Stop after this many seconds (default: until Ctrl-C).
+    /// Stop after this many seconds (default: until Ctrl-C or SIGTERM).
     #[arg(long)]
     duration: Option<f64>,
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
@@ -191,14 +191,22 @@ pub fn web(a: WebArgs) -> Result<()> {
     let stop_server = stop.clone();
     let served = rt.block_on(async move {
         let shutdown = async move {
-            match deadline {
-                Some(d) => {
-                    tokio::select! { _ = tokio::time::sleep(d) => {}, _ = tokio::signal::ctrl_c() => {} }
+            let until = async {
+                match deadline {
+                    Some(d) => tokio::time::sleep(d).await,
+                    None => std::future::pending().await,
                 }
-                None => {
-                    let _ = tokio::signal::ctrl_c().await;
+            };
+            let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+            let terminated = async {
+                match term.as_mut() {
+                    Some(t) => {
+                        t.recv().await;
+                    }
+                    None => std::future::pending().await,
                 }
-            }
+            };
+            tokio::select! { _ = until => {}, _ = tokio::signal::ctrl_c() => {}, _ = terminated => {} }
             stop_server.store(true, Ordering::Relaxed);
         };
         axum::serve(listener, app).with_graceful_shutdown(shutdown).await

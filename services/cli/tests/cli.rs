@@ -157,8 +157,13 @@ fn demo_runs_the_whole_service_on_the_embedded_default() {
         return;
     }
     let d = tmpdir("demo");
-    let out = ok(bin().args(["demo", "--frames", "60", "--fps", "30", "--out"]).arg(&d).output().unwrap());
+    let out = ok(bin()
+        .args(["demo", "--frames", "60", "--fps", "30", "--listen", "127.0.0.1:0", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap());
     assert!(out.contains("final over 60 frames: HOTA"), "{out}");
+    assert!(out.contains("web view: http://127.0.0.1:"), "{out}");
     assert!(std::fs::read_to_string(d.join("monitor.jsonl")).unwrap().contains("herd_summary"));
     assert!(!std::fs::read_to_string(d.join("tracks.txt")).unwrap().is_empty());
 }
