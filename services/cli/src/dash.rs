@@ -1,14 +1,16 @@
 //! Latency dashboards: a live terminal view of every camera's stats, a Prometheus text
 //! endpoint on loopback, and an SVG latency-distribution plot of the daemon's HdrHistogram log.
 
+use crate::metrics;
 use anyhow::{anyhow, bail, Context, Result};
+use base64::Engine as _;
 use gentrack_wire as wire;
 use iceoryx2::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(clap::Args)]
@@ -16,9 +18,10 @@ pub struct DashArgs {
     /// Cameras to show (repeatable).
     #[arg(long = "camera", required = true)]
     cameras: Vec<String>,
-    /// Also serve Prometheus text metrics at this loopback address, e.g. 127.0.0.1:9187.
+    /// Also serve Prometheus metrics at http://ADDR/metrics, a loopback address such as
+    /// 127.0.0.1:9187 or localhost:9187.
     #[arg(long)]
-    prometheus: Option<std::net::SocketAddr>,
+    prometheus: Option<String>,
     /// Stop after this many seconds (default: until Ctrl-C).
     #[arg(long)]
     duration: Option<f64>,
@@ -28,96 +31,6 @@ pub struct DashArgs {
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
-}
-
-type Latest = Arc<Mutex<BTreeMap<String, wire::StatsSnapshot>>>;
-
-/// Prometheus text exposition of the latest snapshot of every camera.
-pub fn prometheus_text(latest: &BTreeMap<String, wire::StatsSnapshot>) -> String {
-    let mut o = String::new();
-    let head = |o: &mut String, name: &str, kind: &str, help: &str| {
-        let _ = writeln!(o, "# HELP {name} {help}\n# TYPE {name} {kind}");
-    };
-    head(&mut o, "gentrack_frames_total", "counter", "Detection lists tracked.");
-    for (c, s) in latest {
-        let _ = writeln!(o, "gentrack_frames_total{{camera=\"{c}\"}} {}", s.frames);
-    }
-    head(&mut o, "gentrack_fps", "gauge", "Track lists per second over the last interval.");
-    for (c, s) in latest {
-        let _ = writeln!(o, "gentrack_fps{{camera=\"{c}\"}} {}", s.fps);
-    }
-    head(&mut o, "gentrack_latency_microseconds", "gauge", "Latency percentiles over the last interval by stage.");
-    for (c, s) in latest {
-        for (stage, l) in [("ingest", s.ingest), ("step", s.step), ("end_to_end", s.end_to_end)] {
-            for (q, v) in [("0.5", l.p50_us), ("0.99", l.p99_us), ("0.999", l.p999_us), ("1", l.max_us)] {
-                let _ = writeln!(
-                    o,
-                    "gentrack_latency_microseconds{{camera=\"{c}\",stage=\"{stage}\",quantile=\"{q}\"}} {v}"
-                );
-            }
-        }
-    }
-    head(
-        &mut o,
-        "gentrack_dropped_lists_total",
-        "counter",
-        "Detection lists lost before the daemon (frame ids skipped).",
-    );
-    for (c, s) in latest {
-        let _ = writeln!(o, "gentrack_dropped_lists_total{{camera=\"{c}\"}} {}", s.dropped);
-    }
-    head(&mut o, "gentrack_frames_missing_total", "counter", "Lists tracked without their frame.");
-    for (c, s) in latest {
-        let _ = writeln!(o, "gentrack_frames_missing_total{{camera=\"{c}\"}} {}", s.frames_missing);
-    }
-    head(&mut o, "gentrack_rejections_total", "counter", "Rejected input by kind.");
-    for (c, s) in latest {
-        let r = s.rejections;
-        for (k, v) in [
-            ("non_finite", r.non_finite),
-            ("bad_size", r.bad_size),
-            ("bad_score", r.bad_score),
-            ("out_of_image", r.out_of_image),
-            ("too_many", r.too_many),
-            ("duplicate_frame", r.duplicate_frame),
-            ("stream_restart", r.stream_restart),
-            ("bad_frame", r.bad_frame),
-            ("unknown_pixel_format", r.unknown_pixel_format),
-        ] {
-            let _ = writeln!(o, "gentrack_rejections_total{{camera=\"{c}\",kind=\"{k}\"}} {v}");
-        }
-    }
-    o
-}
-
-fn serve_prometheus(addr: std::net::SocketAddr, latest: Latest) -> Result<()> {
-    if !addr.ip().is_loopback() {
-        bail!("--prometheus {addr}: only loopback addresses are served");
-    }
-    let listener = std::net::TcpListener::bind(addr).with_context(|| format!("binding {addr}"))?;
-    std::thread::spawn(move || {
-        for conn in listener.incoming().flatten() {
-            let latest = latest.clone();
-            let _ = conn.set_read_timeout(Some(Duration::from_secs(2)));
-            let mut reader = std::io::BufReader::new(&conn);
-            let mut line = String::new();
-            if reader.read_line(&mut line).is_err() {
-                continue;
-            }
-            let body = prometheus_text(&latest.lock().expect("stats lock"));
-            let ok = line.starts_with("GET /metrics") || line.starts_with("GET / ");
-            let resp = if ok {
-                format!(
-                    "HTTP/1.0 200 OK\r\nContent-Type: text/plain; version=0.0.4\r\nContent-Length: {}\r\n\r\n{body}",
-                    body.len()
-                )
-            } else {
-                "HTTP/1.0 404 Not Found\r\nContent-Length: 0\r\n\r\n".to_string()
-            };
-            let _ = (&conn).write_all(resp.as_bytes());
-        }
-    });
-    Ok(())
 }
 
 fn screen(latest: &BTreeMap<String, wire::StatsSnapshot>, plain: bool) -> String {
@@ -174,9 +87,10 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
         ports.push((c.clone(), svc, sub, listener));
     }
     let guards: Vec<_> = ports.iter().map(|p| waitset.attach_notification(&p.3)).collect::<Result<_, _>>()?;
-    let latest: Latest = Arc::default();
-    if let Some(addr) = a.prometheus {
-        serve_prometheus(addr, latest.clone())?;
+    let latest: metrics::Latest = Arc::default();
+    if let Some(addr) = &a.prometheus {
+        let bound = metrics::serve(metrics::loopback(addr)?, latest.clone(), a.cameras.clone())?;
+        eprintln!("gentrack dashboard: metrics at http://{bound}/metrics");
     }
     let start = Instant::now();
     loop {
@@ -194,12 +108,14 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
         let mut changed = false;
         for (c, _, sub, _) in &ports {
             while let Some(s) = sub.receive()? {
-                latest.lock().expect("stats lock").insert(c.clone(), *s.payload());
+                latest.lock().expect("stats lock").insert(c.clone(), (*s.payload(), Instant::now()));
                 changed = true;
             }
         }
         if changed {
-            print!("{}", screen(&latest.lock().expect("stats lock"), a.plain));
+            let now: BTreeMap<String, wire::StatsSnapshot> =
+                latest.lock().expect("stats lock").iter().map(|(c, (s, _))| (c.clone(), *s)).collect();
+            print!("{}", screen(&now, a.plain));
             std::io::stdout().flush()?;
         }
         if matches!(
@@ -224,130 +140,145 @@ pub struct PlotArgs {
     out: PathBuf,
 }
 
-/// Merges every histogram of an interval log (values in nanoseconds).
-pub fn read_hlog(path: &std::path::Path) -> Result<hdrhistogram::Histogram<u64>> {
+/// Every stage's histogram of an interval log (values in nanoseconds), intervals of one tag
+/// merged. An untagged interval (logs before stages were tagged) is end-to-end.
+pub fn read_hlog(path: &std::path::Path) -> Result<BTreeMap<String, hdrhistogram::Histogram<u64>>> {
     use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
     use hdrhistogram::serialization::Deserializer;
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut total = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).expect("bounds");
+    let mut stages: BTreeMap<String, hdrhistogram::Histogram<u64>> = BTreeMap::new();
     let mut de = Deserializer::new();
-    let mut n = 0;
     for e in IntervalLogIterator::new(&bytes) {
         match e {
             Ok(LogEntry::Interval(h)) => {
-                let enc = h.encoded_histogram();
-                let raw = base64_decode(enc).ok_or_else(|| anyhow!("{}: bad base64 in an interval", path.display()))?;
-                let hist: hdrhistogram::Histogram<u64> =
-                    de.deserialize(&mut raw.as_slice()).map_err(|e| anyhow!("{}: {e:?}", path.display()))?;
-                total.add(&hist).map_err(|e| anyhow!("{e:?}"))?;
-                n += 1;
+                let raw = base64::engine::general_purpose::STANDARD
+                    .decode(h.encoded_histogram().trim())
+                    .map_err(|e| anyhow!("{}: an interval's histogram is not base64: {e}", path.display()))?;
+                let hist: hdrhistogram::Histogram<u64> = de
+                    .deserialize(&mut raw.as_slice())
+                    .map_err(|e| anyhow!("{}: an interval's histogram cannot be read: {e}", path.display()))?;
+                let tag = h.tag().map_or("e2e".to_string(), |t| t.as_str().to_string());
+                let total = stages.entry(tag).or_insert_with(|| {
+                    hdrhistogram::Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).expect("bounds")
+                });
+                total.add(&hist).map_err(|e| anyhow!("{}: {e}", path.display()))?;
             }
             Ok(_) => {}
-            Err(e) => bail!("{}: not an interval log: {e:?}", path.display()),
+            Err(e) => bail!("{}: not an HdrHistogram interval log ({e:?})", path.display()),
         }
     }
-    if n == 0 {
-        bail!("{}: no histogram intervals", path.display());
+    stages.retain(|_, h| !h.is_empty());
+    if stages.is_empty() {
+        bail!("{}: no latency samples in the log (did the daemon track anything?)", path.display());
     }
-    Ok(total)
+    Ok(stages)
 }
 
-fn base64_decode(s: &str) -> Option<Vec<u8>> {
-    let val = |c: u8| -> Option<u32> {
-        Some(match c {
-            b'A'..=b'Z' => c - b'A',
-            b'a'..=b'z' => c - b'a' + 26,
-            b'0'..=b'9' => c - b'0' + 52,
-            b'+' => 62,
-            b'/' => 63,
-            _ => return None,
-        } as u32)
-    };
-    let bytes: Vec<u8> = s.bytes().filter(|c| !c.is_ascii_whitespace()).collect();
-    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
-    for chunk in bytes.chunks(4) {
-        let pad = chunk.iter().filter(|&&c| c == b'=').count();
-        let mut v = 0u32;
-        for &c in chunk {
-            v = v << 6 | if c == b'=' { 0 } else { val(c)? };
+/// Latency by percentile, one line per stage (plotters, SVG): x is the number of nines of the
+/// percentile (90 % is 1, 99 % is 2), so the tail has room; each line stops at the highest
+/// percentile its sample count resolves (n samples: 1 - 1/n). Microseconds or milliseconds,
+/// chosen by the range.
+pub fn plot_svg(stages: &BTreeMap<String, hdrhistogram::Histogram<u64>>, title: &str) -> Result<String> {
+    use plotters::prelude::*;
+    let nines = |h: &hdrhistogram::Histogram<u64>| (h.len() as f64).log10().max(0.3);
+    let x_max = stages.values().map(nines).fold(0.3, f64::max);
+    let top_ns = stages.values().map(|h| h.max()).max().unwrap_or(1).max(1) as f64;
+    let (unit, div) = if top_ns >= 2e6 { ("ms", 1e6) } else { ("us", 1e3) };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 480)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("plot: {e}"))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..x_max, 0.0..top_ns / div * 1.05)
+            .map_err(|e| anyhow!("plot: {e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("percentile")
+            .y_desc(format!("latency ({unit})"))
+            .x_label_formatter(&|x| {
+                let p = 100.0 * (1.0 - 10f64.powf(-x));
+                let digits = (x.ceil() as usize).saturating_sub(2);
+                format!("{p:.digits$} %")
+            })
+            .draw()
+            .map_err(|e| anyhow!("plot: {e}"))?;
+        for (k, (stage, h)) in stages.iter().enumerate() {
+            let top = nines(h);
+            let pts: Vec<(f64, f64)> = (0..=200)
+                .map(|i| top * i as f64 / 200.0)
+                .map(|x| (x, h.value_at_quantile(1.0 - 10f64.powf(-x)) as f64 / div))
+                .collect();
+            let colour = Palette99::pick(k).to_rgba();
+            let label = format!(
+                "{stage}: p50 {:.2}, p99 {:.2}, max {:.2} {unit} ({} samples)",
+                h.value_at_quantile(0.5) as f64 / div,
+                h.value_at_quantile(0.99) as f64 / div,
+                h.max() as f64 / div,
+                h.len()
+            );
+            chart
+                .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(|e| anyhow!("plot: {e}"))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
         }
-        v <<= 6 * (4 - chunk.len()) as u32;
-        let b = v.to_be_bytes();
-        out.extend_from_slice(&b[1..4 - pad.min(3)]);
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow!("plot: {e}"))?;
+        root.present().map_err(|e| anyhow!("plot: {e}"))?;
     }
-    Some(out)
-}
-
-/// An SVG of latency by percentile (the usual HdrHistogram view: x is 1 / (1 - percentile) on
-/// a log scale, so the tail is visible).
-pub fn plot_svg(h: &hdrhistogram::Histogram<u64>, title: &str) -> String {
-    let (w, ht, ml, mb) = (800.0, 420.0, 70.0, 50.0);
-    let nines = 4.0; // up to 99.99 %
-    let max_us = (h.max() as f64 / 1000.0).max(1.0);
-    let mut pts = String::new();
-    for k in 0..=200 {
-        let x = nines * k as f64 / 200.0;
-        let q = 1.0 - 10f64.powf(-x);
-        let v = h.value_at_quantile(q) as f64 / 1000.0;
-        let px = ml + x / nines * (w - ml - 20.0);
-        let py = ht - mb - v / max_us * (ht - mb - 40.0);
-        let _ = write!(pts, "{px:.1},{py:.1} ");
-    }
-    let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{ht}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{ml}\" y=\"22\" font-size=\"15\">{title}</text>\n");
-    for (i, label) in ["0%", "90%", "99%", "99.9%", "99.99%"].iter().enumerate() {
-        let px = ml + i as f64 / nines * (w - ml - 20.0);
-        let _ = writeln!(s, "<line x1=\"{px:.1}\" y1=\"40\" x2=\"{px:.1}\" y2=\"{:.1}\" stroke=\"#ddd\"/><text x=\"{px:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{label}</text>", ht - mb, ht - mb + 18.0);
-    }
-    for k in 0..=4 {
-        let v = max_us * k as f64 / 4.0;
-        let py = ht - mb - v / max_us * (ht - mb - 40.0);
-        let _ = writeln!(s, "<line x1=\"{ml}\" y1=\"{py:.1}\" x2=\"{:.1}\" y2=\"{py:.1}\" stroke=\"#eee\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{v:.0} us</text>", w - 20.0, ml - 6.0, py + 4.0);
-    }
-    let _ = writeln!(s, "<polyline fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\" points=\"{pts}\"/>");
-    let _ = writeln!(
-        s,
-        "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">percentile ({} samples; p50 {:.0} us, p99 {:.0} us, p99.9 {:.0} us, max {:.0} us)</text>\n</svg>",
-        (w + ml) / 2.0,
-        ht - 8.0,
-        h.len(),
-        h.value_at_quantile(0.5) as f64 / 1e3,
-        h.value_at_quantile(0.99) as f64 / 1e3,
-        h.value_at_quantile(0.999) as f64 / 1e3,
-        h.max() as f64 / 1e3
-    );
-    s
+    Ok(svg)
 }
 
 pub fn plot(a: PlotArgs) -> Result<()> {
-    let h = read_hlog(&a.hlog)?;
-    let title = format!("gentrackd end-to-end latency: {}", a.hlog.display());
-    std::fs::write(&a.out, plot_svg(&h, &title)).with_context(|| format!("{}: cannot write", a.out.display()))
+    let stages = read_hlog(&a.hlog)?;
+    let title = format!("gentrackd latency by stage: {}", a.hlog.display());
+    std::fs::write(&a.out, plot_svg(&stages, &title)?).with_context(|| format!("{}: cannot write", a.out.display()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn base64_round_trip() {
-        assert_eq!(base64_decode("aGVsbG8=").unwrap(), b"hello");
-        assert_eq!(base64_decode("aGVsbG8hIQ==").unwrap(), b"hello!!");
-        assert_eq!(base64_decode("YWJj").unwrap(), b"abc");
-        assert!(base64_decode("a*b=").is_none());
+    fn log_of(stages: &[(&str, &[u64])]) -> Vec<u8> {
+        use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+        use hdrhistogram::serialization::V2DeflateSerializer;
+        let (mut out, mut ser) = (Vec::new(), V2DeflateSerializer::new());
+        let mut w = IntervalLogWriterBuilder::new().begin_log_with(&mut out, &mut ser).unwrap();
+        for (tag, values) in stages {
+            let mut h = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).unwrap();
+            values.iter().for_each(|&v| h.record(v).unwrap());
+            w.write_histogram(&h, Duration::ZERO, Duration::from_secs(1), Tag::new(tag)).unwrap();
+        }
+        drop(w);
+        out
     }
 
     #[test]
-    fn prometheus_text_has_every_family() {
-        let mut m = BTreeMap::new();
-        m.insert("cam0".to_string(), wire::StatsSnapshot { frames: 7, fps: 30.0, ..Default::default() });
-        let t = prometheus_text(&m);
-        for k in [
-            "gentrack_frames_total{camera=\"cam0\"} 7",
-            "gentrack_fps",
-            "stage=\"end_to_end\",quantile=\"0.99\"",
-            "kind=\"non_finite\"",
-        ] {
-            assert!(t.contains(k), "{k} missing from\n{t}");
-        }
+    fn plots_every_stage_in_readable_units() {
+        let dir = std::env::temp_dir().join(format!("gentrack-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("run.hlog");
+        let e2e: Vec<u64> = (1..=1000).map(|k| 1_000_000 + k * 3_000).collect();
+        std::fs::write(&p, log_of(&[("step", &[40_000, 50_000, 60_000]), ("e2e", &e2e)])).unwrap();
+        let stages = read_hlog(&p).unwrap();
+        assert_eq!(stages.keys().collect::<Vec<_>>(), ["e2e", "step"]);
+        let svg = plot_svg(&stages, "t").unwrap();
+        assert!(
+            svg.contains("latency (ms)") && svg.contains("step: p50 0.05") && svg.contains("(1000 samples)"),
+            "{svg}"
+        );
+        std::fs::write(&p, log_of(&[("e2e", &[])])).unwrap();
+        assert!(read_hlog(&p).unwrap_err().to_string().contains("no latency samples"));
+        std::fs::write(&p, "not a log\n").unwrap();
+        assert!(read_hlog(&p).is_err());
     }
 }

@@ -5,6 +5,7 @@ mod demo;
 mod eval;
 mod files;
 mod ipc;
+mod metrics;
 mod sim;
 mod track;
 mod web;

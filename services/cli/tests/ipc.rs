@@ -114,20 +114,60 @@ fn dashboard_shows_live_stats() {
     cfg.iox_prefix = p.clone();
     cfg.stats_interval = Duration::from_millis(100);
     let daemon = Daemon::start(cfg);
-    let dash = bin()
-        .args(["dashboard", "--camera", "dcam", "--iox-prefix", &p, "--plain", "--duration", "3"])
+    let mut dash = bin()
+        .args(["dashboard", "--camera", "dcam", "--camera", "gone", "--iox-prefix", &p, "--plain", "--duration", "4"])
+        .args(["--prometheus", "localhost:0"])
         .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(dash.stderr.take().unwrap()), &mut line).unwrap();
+    let url = line.split_whitespace().find(|w| w.starts_with("http://")).expect("the metrics address").to_string();
     let replay = bin()
         .args(["replay", "--sim", "crowd", "--sim-frames", "60", "--camera", "dcam", "--iox-prefix", &p, "--fps", "60"])
         .spawn()
         .unwrap();
     assert!(wait(replay, Duration::from_secs(60)).success());
+    std::thread::sleep(Duration::from_millis(300));
+    let metrics = ureq::get(&url).call().unwrap().into_string().unwrap();
     let out = dash.wait_with_output().unwrap();
     daemon.stop();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("e2e p50") && text.lines().any(|l| l.starts_with("dcam") && l.contains(" 60 ")), "{text}");
+    // The metrics: in seconds, the live camera up, the one without a daemon down.
+    for k in [
+        "gentrack_frames_total{camera=\"dcam\"} 60",
+        "gentrack_up{camera=\"dcam\"} 1",
+        "gentrack_up{camera=\"gone\"} 0",
+    ] {
+        assert!(metrics.contains(k), "{k} missing from\n{metrics}");
+    }
+    assert!(metrics.contains("gentrack_stage_latency_seconds{camera=\"dcam\",stage=\"end_to_end\",percentile=\"99\"}"));
+    // Prometheus's own linter accepts them, where it is installed (Debian: prometheus).
+    match std::process::Command::new("promtool").args(["check", "metrics"]).stdin(Stdio::piped()).output_with(&metrics)
+    {
+        Some(o) => assert!(
+            o.status.success(),
+            "promtool: {}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        ),
+        None => eprintln!("skipping promtool check: promtool not found (Debian: apt-get install prometheus)"),
+    }
+}
+
+/// Runs a command with `input` on its standard input; None when it cannot be started.
+trait OutputWith {
+    fn output_with(&mut self, input: &str) -> Option<std::process::Output>;
+}
+
+impl OutputWith for std::process::Command {
+    fn output_with(&mut self, input: &str) -> Option<std::process::Output> {
+        let mut c = self.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().ok()?;
+        std::io::Write::write_all(&mut c.stdin.take().unwrap(), input.as_bytes()).unwrap();
+        Some(c.wait_with_output().unwrap())
+    }
 }
 
 #[test]
@@ -205,6 +245,9 @@ fn daemon_binary_exits_cleanly_on_sigterm() {
     signal(&child, rustix::process::Signal::TERM);
     let status = wait(child, Duration::from_secs(20));
     assert!(status.success(), "{status:?}");
+    // The log is written, with no intervals: the daemon tracked nothing, and plot says so.
     let text = std::fs::read_to_string(&log).unwrap();
-    assert!(text.contains("#[StartTime") || text.contains("Tag=e2e"), "{text}");
+    assert!(text.contains("latency by stage") && !text.contains("Tag="), "{text}");
+    let o = bin().arg("plot").arg("--hlog").arg(&log).arg("--out").arg(d.join("x.svg")).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("no latency samples"), "{o:?}");
 }

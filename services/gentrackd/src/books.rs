@@ -146,7 +146,7 @@ impl Books {
     }
 
     /// The run's totals, and its end-to-end histogram for the interval log.
-    pub fn finish(self) -> (RunSummary, Histogram<u64>) {
+    pub fn finish(self) -> (RunSummary, Vec<(&'static str, Histogram<u64>)>) {
         let mut sum = self.sum;
         let a = &self.all;
         sum.end_to_end = totals(&a.e2e);
@@ -159,6 +159,16 @@ impl Books {
         sum.rejections = self.rej;
         sum.rejected = sum.rejected.saturating_add(self.rej.detections());
         sum.received = self.received;
-        (sum, self.all.e2e)
+        let a = self.all;
+        let stages = vec![
+            ("ingest", a.ingest),
+            ("queue", a.queue),
+            ("prepare", a.prepare),
+            ("step", a.step),
+            ("full_step", a.full),
+            ("publish", a.publish),
+            ("e2e", a.e2e),
+        ];
+        (sum, stages)
     }
 }

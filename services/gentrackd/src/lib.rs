@@ -399,9 +399,10 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         serve_inline(cfg, shutdown, &wake, &house, stages, &books)?;
     }
     house.publish_stats(&books);
-    let (sum, e2e) = books.into_inner().expect("books").finish();
+    let (sum, stages) = books.into_inner().expect("books").finish();
     if let Some(path) = &cfg.histogram_log {
-        write_histogram_log(path, &e2e).with_context(|| format!("{}: cannot write histogram log", path.display()))?;
+        write_histogram_log(path, &stages)
+            .with_context(|| format!("{}: cannot write histogram log", path.display()))?;
     }
     tracing::info!(frames = sum.frames, published = sum.published, "gentrackd stopped");
     Ok(sum)
@@ -648,17 +649,22 @@ fn without_excess_polling(cfgs: &[DaemonConfig], cores: usize) -> Vec<DaemonConf
     }
 }
 
-fn write_histogram_log(path: &std::path::Path, h: &Histogram<u64>) -> Result<()> {
+/// The whole run's histogram of every stage, one tagged interval each (nanoseconds), for
+/// `gentrack plot` and any HdrHistogram tool. Stages that saw no sample are left out.
+fn write_histogram_log(path: &std::path::Path, stages: &[(&'static str, Histogram<u64>)]) -> Result<()> {
     use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
     use hdrhistogram::serialization::V2DeflateSerializer;
     let mut f = std::fs::File::create(path)?;
     let mut ser = V2DeflateSerializer::new();
     let mut w = IntervalLogWriterBuilder::new()
-        .add_comment("gentrackd end-to-end latency (capture -> publish), nanoseconds")
+        .add_comment("gentrackd latency by stage (tags; e2e is capture -> publish), nanoseconds")
         .with_max_value_divisor(1e3)
         .begin_log_with(&mut f, &mut ser)
         .map_err(|e| anyhow!("{e:?}"))?;
-    w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Tag::new("e2e")).map_err(|e| anyhow!("{e:?}"))?;
+    for (tag, h) in stages.iter().filter(|(_, h)| !h.is_empty()) {
+        let tag = Tag::new(tag).expect("stage names have no spaces or commas");
+        w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Some(tag)).map_err(|e| anyhow!("{e:?}"))?;
+    }
     Ok(())
 }
 
