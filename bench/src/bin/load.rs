@@ -38,6 +38,48 @@ struct Args {
     /// Print the daemon's memory every this many seconds.
     #[arg(long, default_value_t = 30)]
     rss_every: u64,
+    /// Also run `gentrack web` (this binary) for every live camera, with headless Chromium
+    /// (`--browser`) watching the first one's page for the whole run.
+    #[arg(long)]
+    web: Option<std::path::PathBuf>,
+    /// The browser for --web.
+    #[arg(long, default_value = "chromium")]
+    browser: std::path::PathBuf,
+}
+
+/// A child killed when dropped.
+struct Killed(std::process::Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// `gentrack web` on every live camera and a headless browser on the first page.
+fn viewer(gentrack: &std::path::Path, browser: &std::path::Path, prefix: &str, cameras: usize) -> (Killed, Killed) {
+    use std::io::BufRead;
+    let mut cmd = std::process::Command::new(gentrack);
+    cmd.args(["web", "--iox-prefix", prefix, "--listen", "127.0.0.1:0"]);
+    for c in 0..cameras {
+        cmd.arg("--camera").arg(format!("live{c}"));
+    }
+    let mut web = cmd.stdout(std::process::Stdio::piped()).spawn().expect("starting gentrack web");
+    let mut line = String::new();
+    std::io::BufReader::new(web.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let base = line.split_whitespace().find(|w| w.starts_with("http://")).expect("web's address").trim_end_matches('/');
+    let page = Killed(
+        std::process::Command::new(browser)
+            .args(["--headless", "--no-sandbox", "--disable-gpu", "--remote-debugging-port=0", "--window-size=1300,760"])
+            .arg(format!("{base}/camera/live0"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("starting the browser"),
+    );
+    println!("load: gentrack web at {base}, a headless browser watching live0");
+    (Killed(web), page)
 }
 
 /// VmRSS and RssAnon of a process, KiB.
@@ -157,6 +199,7 @@ fn main() {
         })
         .collect();
 
+    let _viewer = a.web.as_ref().map(|g| viewer(g, &a.browser, &prefix, a.cameras));
     let lives: Vec<_> = (0..a.cameras)
         .map(|c| {
             let (p, seq, frames, fps) = (prefix.clone(), seq.clone(), frames.clone(), a.fps);

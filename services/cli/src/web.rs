@@ -54,8 +54,10 @@ pub struct WebArgs {
 const TRAIL: usize = 30;
 /// A browser that asked for a frame this recently is watching: frames are copied for it.
 const WATCHING: Duration = Duration::from_secs(3);
-/// Frames are copied out of shared memory at most this often per camera.
-const FRAME_EVERY: Duration = Duration::from_millis(100);
+/// Frames are copied out of shared memory (and so encoded) at most this often per camera, and
+/// the page's view is pushed as often: enough to watch cows walk, little work beside the
+/// tracker.
+const FRAME_EVERY: Duration = Duration::from_millis(200);
 /// Alerts kept on the page.
 const ALERTS: usize = 20;
 
@@ -167,6 +169,11 @@ pub fn web(a: WebArgs) -> Result<()> {
             })
             .collect(),
     );
+    // The viewer yields to the tracker on a shared box: every thread made from here on runs at
+    // a lower priority (nice 10) than the daemon.
+    if let Err(e) = rustix::process::nice(10) {
+        tracing::warn!(error = %e, "cannot lower the web view's priority");
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
@@ -276,8 +283,7 @@ async fn events(State(cams): State<Cameras>, UrlPath(name): UrlPath<String>) -> 
         Ok(s) => s,
         Err(r) => return r,
     };
-    // Ten views a second: smooth enough to watch, a few kB each.
-    let ticks = tokio_stream::wrappers::IntervalStream::new(tokio::time::interval(Duration::from_millis(100)));
+    let ticks = tokio_stream::wrappers::IntervalStream::new(tokio::time::interval(FRAME_EVERY));
     let stream = tokio_stream::StreamExt::map(ticks, move |_| {
         SseEvent::default().json_data(snapshot(&s)).map_err(|e| anyhow!("encoding the view: {e}"))
     });
