@@ -32,12 +32,14 @@ pub mod params;
 pub mod pso;
 pub mod rng;
 pub mod sim;
+pub mod trace;
 pub mod track;
 pub mod tracker;
 
 pub use appearance::{ImageView, PixelFormat};
 pub use geometry::{Bbox, State};
 pub use params::{ParamError, Params, ParticleInit, Resample, Variant};
+pub use trace::{Trace, TrackTrace};
 pub use track::TrackState;
 pub use tracker::{
     Detection, Fanout, FrameInput, Pool, Prepared, Sequential, StepOutput, Threads, TrackOutput, Tracker,

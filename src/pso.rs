@@ -39,6 +39,24 @@ pub struct SwarmResult {
     pub gbest_fh: f64,
     /// True when the history fitness used appearance (a frame and a template were present).
     pub with_appearance: bool,
+    /// The global best's fitness and its terms, for a trace.
+    pub gbest_terms: FitnessTerms,
+}
+
+/// A particle's fitness and its terms: f = sigma_h f^h + sigma_p f^p + sigma_i f^i (eqs. 15,
+/// 16), with the appearance similarity f_s to the template inside f^h (eq. 28).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FitnessTerms {
+    /// f, the swarm's objective.
+    pub total: f64,
+    /// History fitness f^h (against the target's predicted previous optimum).
+    pub history: f64,
+    /// Exploration fitness f^p (against the particle's previous position).
+    pub exploration: f64,
+    /// Social fitness f^i (eq. 29; 0 unless Super).
+    pub social: f64,
+    /// Appearance similarity f_s of the particle's box to the template (0 without a frame).
+    pub appearance: f64,
 }
 
 /// One particle of a swarm.
@@ -51,12 +69,7 @@ struct Particle {
     prev_diag: f64,
     pbest: State,
     pbest_f: f64,
-    pbest_fh: f64,
-}
-
-struct Eval {
-    f: f64,
-    fh: f64,
+    pbest_terms: FitnessTerms,
 }
 
 /// Runs Alg. 1 on `init` and resamples. Deterministic given `rng`.
@@ -79,7 +92,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
             prev_diag: 0.0,
             pbest: *s,
             pbest_f: f64::NEG_INFINITY,
-            pbest_fh: 0.0,
+            pbest_terms: FitnessTerms::default(),
         })
         .collect();
     let mut feats: Vec<[Vec<f32>; 2]> =
@@ -107,7 +120,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
     // Fitness of particle `q` at its current position. The particle's own box diagonal is
     // computed once and kept for the next iteration's exploration term (same values as
     // `fitness::motion`, fewer square roots).
-    let mut evaluate = |q: &mut Particle, feat: Option<&mut [Vec<f32>; 2]>, first: bool| -> Eval {
+    let mut evaluate = |q: &mut Particle, feat: Option<&mut [Vec<f32>; 2]>, first: bool| -> FitnessTerms {
         let b = Bbox::from_state(&q.x);
         let pb = Bbox::from_state(&q.prev_x);
         let diag = b.diagonal();
@@ -129,16 +142,16 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
         } else {
             0.0
         };
-        Eval { f: sh * fh + sp * fp + si * fi, fh }
+        FitnessTerms { total: sh * fh + sp * fp + si * fi, history: fh, exploration: fp, social: fi, appearance: fs_h }
     };
 
     for it in 0..=p.pso_iterations {
         for s in 0..n {
             let e = evaluate(&mut sw[s], feats.get_mut(s), it == 0);
             let q = &mut sw[s];
-            if e.f > q.pbest_f {
-                q.pbest_f = e.f;
-                q.pbest_fh = e.fh;
+            if e.total > q.pbest_f {
+                q.pbest_f = e.total;
+                q.pbest_terms = e;
                 q.pbest = q.x;
             }
             if sw[s].pbest_f > sw[g].pbest_f {
@@ -174,7 +187,8 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
             particles.push(gbest);
         }
     }
-    SwarmResult { particles, gbest, gbest_fh: sw[g].pbest_fh, with_appearance: appearance.is_some() }
+    let gbest_terms = sw[g].pbest_terms;
+    SwarmResult { particles, gbest, gbest_fh: gbest_terms.history, with_appearance: appearance.is_some(), gbest_terms }
 }
 
 #[cfg(test)]

@@ -7,8 +7,9 @@ use crate::fitness::Neighbour;
 use crate::geometry::{Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
 use crate::params::{ParamError, Params, ParticleInit, Variant};
-use crate::pso::{optimise, SwarmContext};
+use crate::pso::{optimise, FitnessTerms, SwarmContext};
 use crate::rng::Stream;
+use crate::trace::{Trace, TrackTrace};
 use crate::track::{Track, TrackState};
 
 /// One detection of a frame.
@@ -143,6 +144,7 @@ struct Plan {
     gbest: State,
     gbest_fh: f64,
     evidence: bool,
+    terms: Option<FitnessTerms>,
 }
 
 const PURPOSE_PARTICLES: u64 = 1;
@@ -237,7 +239,7 @@ impl Tracker {
                 })
                 .collect();
             if p.variant == Variant::Simple {
-                return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false };
+                return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
             }
             let nbs: Vec<Neighbour> =
                 neighbours[i].iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect();
@@ -255,7 +257,13 @@ impl Tracker {
             };
             let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
             let r = optimise(&init, &ctx, p, &mut prng);
-            Plan { particles: r.particles, gbest: r.gbest, gbest_fh: r.gbest_fh, evidence: r.with_appearance }
+            Plan {
+                particles: r.particles,
+                gbest: r.gbest,
+                gbest_fh: r.gbest_fh,
+                evidence: r.with_appearance,
+                terms: Some(r.gbest_terms),
+            }
         });
 
         Prepared { frame, generation: self.generation, image: image.map(|i| i.identity()), predicted, plans }
@@ -277,6 +285,18 @@ impl Tracker {
         input: &FrameInput<'_>,
         prepared: Option<Prepared>,
         fan: &E,
+    ) -> StepOutput {
+        self.step_traced(input, prepared, fan, None)
+    }
+
+    /// [`Tracker::step_prepared`] telling `trace` what it did to every track (see the `trace`
+    /// module). The tracks are the same with a trace or without.
+    pub fn step_traced<E: Fanout>(
+        &mut self,
+        input: &FrameInput<'_>,
+        prepared: Option<Prepared>,
+        fan: &E,
+        trace: Option<&mut dyn Trace>,
     ) -> StepOutput {
         let image = input.image;
         let prepared = match prepared {
@@ -376,7 +396,33 @@ impl Tracker {
             }
         }
         // Expiry (eq. 26) with the dynamic penalty for young tracks.
-        self.tracks.retain(|t| t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
+        let expires = |t: &Track| !(t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
+        let mut traced: Vec<TrackTrace> = Vec::new();
+        if trace.is_some() {
+            for (i, t) in self.tracks.iter().enumerate() {
+                traced.push(TrackTrace {
+                    frame: input.frame,
+                    uid: t.uid,
+                    id: t.id,
+                    state: t.state,
+                    reported: false,
+                    bbox: t.bbox(),
+                    predicted: Some(Bbox::from_state(&predicted[i])),
+                    best: plans[i].terms.map(|f| (Bbox::from_state(&plans[i].gbest), f)),
+                    matched: matched[i].map(|(di, motion)| {
+                        let cost = pairs.iter().find(|q| q.track == i && q.det == di).map_or(f64::NAN, |q| q.cost);
+                        (di, cost, motion)
+                    }),
+                    penalty: t.pen,
+                    age: t.age,
+                    hits: t.hits,
+                    misses: t.misses,
+                    recovered: t.recovered,
+                    expired: expires(t),
+                });
+            }
+        }
+        self.tracks.retain(|t| !expires(t));
         // New tracks from unmatched confident detections.
         for (di, d) in dets.iter().enumerate() {
             if det_used[di] || d.score < p.new_track_conf {
@@ -421,6 +467,35 @@ impl Tracker {
             });
         }
         out.sort_by_key(|o| o.id);
+        if let Some(tr) = trace {
+            // Births, then every record with the ids and reports of this step.
+            for t in self.tracks.iter().filter(|t| t.state == TrackState::New) {
+                traced.push(TrackTrace {
+                    frame: input.frame,
+                    uid: t.uid,
+                    id: None,
+                    state: t.state,
+                    reported: false,
+                    bbox: t.bbox(),
+                    predicted: None,
+                    best: None,
+                    matched: None,
+                    penalty: t.pen,
+                    age: t.age,
+                    hits: t.hits,
+                    misses: t.misses,
+                    recovered: false,
+                    expired: false,
+                });
+            }
+            for r in traced.iter_mut() {
+                if let Some(t) = self.tracks.iter().find(|t| t.uid == r.uid) {
+                    r.id = t.id;
+                    r.reported = t.id.is_some_and(|id| out.iter().any(|o| o.id == id));
+                }
+                tr.track(r);
+            }
+        }
         StepOutput { tracks: out, rejected }
     }
 }
@@ -723,7 +798,13 @@ mod tests {
         t.hits = 10;
         t.v = State::new(3.0, 0.0, 0.0, 0.0);
         let predicted = vec![predict(&t.x, &t.v, &p)];
-        let plans = vec![Plan { particles: vec![predicted[0]], gbest: predicted[0], gbest_fh: 0.0, evidence: false }];
+        let plans = vec![Plan {
+            particles: vec![predicted[0]],
+            gbest: predicted[0],
+            gbest_fh: 0.0,
+            evidence: false,
+            terms: None,
+        }];
         // 20 px off a 40 x 100 box: C_m = (1 - 20 / 60) * 20 / (2 * 107.7) = 0.062, above the
         // gate of 0.05 and below 0.05 * (1 + 0.05 * 3 * 5) = 0.0875 after five group boxes.
         let shifted = |dx: f64| {

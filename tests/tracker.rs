@@ -116,3 +116,38 @@ fn evaluator_matches_trackeval_on_fixtures() {
     }
     assert!(n >= 5, "fixtures missing: {n}");
 }
+
+/// The trace changes nothing and tells everything: the same tracks with it or without, one
+/// record per live track and frame, every reported track among them with its id, births
+/// without a prediction, expiries marked, and with frames the swarm's best carries appearance.
+#[test]
+fn the_trace_changes_no_track_and_covers_every_one() {
+    let seq = generate(Scene::Barn, 120, 5);
+    let mut plain = Tracker::new(Params::default(), 0).unwrap();
+    let mut traced = Tracker::new(Params::default(), 0).unwrap();
+    let mut trace: Vec<gentrack::TrackTrace> = Vec::new();
+    let mut buf = Vec::new();
+    let (mut expired, mut with_appearance) = (0, 0);
+    for (k, f) in seq.frames.iter().enumerate() {
+        render(&seq, k, &mut buf);
+        let img = ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap();
+        let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image: Some(img), image_size: None };
+        let a = plain.step(&input);
+        let live_before = traced.tracks().len();
+        trace.clear();
+        let b = traced.step_traced(&input, None, &gentrack::tracker::Sequential, Some(&mut trace));
+        assert_eq!(a, b, "frame {}", k + 1);
+        let born = trace.iter().filter(|r| r.predicted.is_none()).count();
+        assert_eq!(trace.len(), live_before + born, "frame {}", k + 1);
+        let reported: Vec<u64> = trace.iter().filter(|r| r.reported).map(|r| r.id.unwrap()).collect();
+        let mut ids: Vec<u64> = b.tracks.iter().map(|t| t.id).collect();
+        ids.sort_unstable();
+        let mut got = reported.clone();
+        got.sort_unstable();
+        assert_eq!(got, ids, "frame {}", k + 1);
+        expired += trace.iter().filter(|r| r.expired).count();
+        with_appearance += trace.iter().filter(|r| r.best.is_some_and(|(_, f)| f.appearance > 0.0)).count();
+        assert_eq!(traced.tracks().len(), trace.len() - trace.iter().filter(|r| r.expired).count());
+    }
+    assert!(expired > 0 && with_appearance > 0, "expired {expired}, with appearance {with_appearance}");
+}

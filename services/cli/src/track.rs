@@ -31,6 +31,11 @@ pub struct Args {
     /// Write step-time statistics as JSON here.
     #[arg(long)]
     stats: Option<PathBuf>,
+    /// Write the tracker's trace here: one JSON line per track and frame (state, prediction,
+    /// the swarm's best with its fitness terms, match and cost, penalty, age, recovery). The
+    /// tracks are the same with or without it. `bench/scripts/trace-story.py` reads it.
+    #[arg(long)]
+    trace: Option<PathBuf>,
     /// Start from these parameters: `default`, or `paper` (Params::paper: the paper's terms as
     /// written, none of the project's additions); --set applies on top.
     #[arg(long, default_value = "default", value_parser = ["default", "paper"])]
@@ -102,6 +107,10 @@ pub fn run(a: Args) -> Result<()> {
     let tty = std::io::stderr().is_terminal();
     let mut rejected = 0usize;
     let empty = Vec::new();
+    let mut trace = match &a.trace {
+        Some(p) => Some(TraceFile::create(p)?),
+        None => None,
+    };
     for f in 1..=n {
         let frame = match &a.frames {
             Some(d) => load_frame(d, f)?,
@@ -116,7 +125,11 @@ pub fn run(a: Args) -> Result<()> {
         };
         let d = dets.get((f - 1) as usize).unwrap_or(&empty);
         let t0 = Instant::now();
-        let r = tracker.step_with(&FrameInput { frame: f, detections: d, image, image_size: size }, &fan);
+        let input = FrameInput { frame: f, detections: d, image, image_size: size };
+        let r = match trace.as_mut() {
+            Some(t) => tracker.step_traced(&input, None, &fan, Some(t as &mut dyn gentrack::Trace)),
+            None => tracker.step_with(&input, &fan),
+        };
         let dt = t0.elapsed().as_nanos() as u64;
         hist.record(dt.max(1)).ok();
         rejected += r.rejected;
@@ -129,6 +142,9 @@ pub fn run(a: Args) -> Result<()> {
                 eprintln!();
             }
         }
+    }
+    if let Some(t) = trace {
+        t.finish()?;
     }
     if rejected > 0 {
         eprintln!("gentrack: {}: {rejected} invalid detections rejected (non-finite, non-positive size or score outside [0, 1])", a.det.display());
@@ -144,4 +160,61 @@ pub fn run(a: Args) -> Result<()> {
         writeln!(f, "{}", serde_json::to_string_pretty(&j)?)?;
     }
     Ok(())
+}
+
+/// The trace as JSON lines; the first write error is kept and reported at the end.
+struct TraceFile {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    failed: Option<std::io::Error>,
+}
+
+impl TraceFile {
+    fn create(path: &std::path::Path) -> Result<Self> {
+        let f = std::fs::File::create(path).with_context(|| format!("{}: cannot write", path.display()))?;
+        Ok(TraceFile { path: path.to_path_buf(), out: std::io::BufWriter::new(f), failed: None })
+    }
+
+    fn finish(mut self) -> Result<()> {
+        if let Some(e) = self.failed.take() {
+            return Err(e).with_context(|| format!("{}: cannot write", self.path.display()));
+        }
+        self.out.flush().with_context(|| format!("{}: cannot write", self.path.display()))
+    }
+}
+
+impl gentrack::Trace for TraceFile {
+    fn track(&mut self, t: &gentrack::TrackTrace) {
+        if self.failed.is_some() {
+            return;
+        }
+        let tlwh = |b: &gentrack::Bbox| b.to_tlwh();
+        let v = serde_json::json!({
+            "frame": t.frame,
+            "uid": t.uid,
+            "id": t.id,
+            "state": format!("{:?}", t.state).to_lowercase(),
+            "reported": t.reported,
+            "box": tlwh(&t.bbox),
+            "predicted": t.predicted.as_ref().map(tlwh),
+            "best": t.best.as_ref().map(|(b, f)| serde_json::json!({
+                "box": tlwh(b),
+                "fitness": f.total,
+                "history": f.history,
+                "exploration": f.exploration,
+                "social": f.social,
+                "appearance": f.appearance,
+            })),
+            "matched": t.matched.map(|(d, cost, motion)| serde_json::json!({"det": d, "cost": cost, "motion": motion})),
+            "penalty": t.penalty,
+            "age": t.age,
+            "hits": t.hits,
+            "misses": t.misses,
+            "recovered": t.recovered,
+            "expired": t.expired,
+        });
+        if let Err(e) = writeln!(self.out, "{v}") {
+            self.failed = Some(e);
+        }
+    }
 }
