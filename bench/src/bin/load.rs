@@ -42,9 +42,30 @@ struct Args {
     /// (`--browser`) watching the first one's page for the whole run.
     #[arg(long)]
     web: Option<std::path::PathBuf>,
-    /// The browser for --web.
+    /// The browser for --web, or `remote`: this process asks for what a browser elsewhere
+    /// would (the page's view and a new picture five times a second), so only serving costs
+    /// the box, not drawing.
     #[arg(long, default_value = "chromium")]
     browser: std::path::PathBuf,
+}
+
+/// A browser on another machine, as far as the box can tell: the view and the picture of
+/// `page` five times a second, until `stop`.
+fn remote_viewer(base: String, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let mut bytes = 0u64;
+        while !stop.load(Ordering::Relaxed) {
+            for path in ["/camera/live0/state", "/camera/live0/frame.jpg"] {
+                if let Ok(r) = ureq::get(&format!("{base}{path}")).call() {
+                    let mut body = Vec::new();
+                    let _ = std::io::Read::read_to_end(&mut r.into_reader(), &mut body);
+                    bytes += body.len() as u64;
+                }
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        bytes
+    })
 }
 
 /// A child killed when dropped.
@@ -58,7 +79,26 @@ impl Drop for Killed {
 }
 
 /// `gentrack web` on every live camera and a headless browser on the first page.
-fn viewer(gentrack: &std::path::Path, browser: &std::path::Path, prefix: &str, cameras: usize) -> (Killed, Killed) {
+/// Who watches the page.
+enum Watcher {
+    /// Killed when dropped.
+    Browser(#[allow(dead_code)] Killed),
+    Remote(Arc<AtomicBool>, Option<std::thread::JoinHandle<u64>>),
+}
+
+impl Drop for Watcher {
+    fn drop(&mut self) {
+        if let Watcher::Remote(stop, t) = self {
+            stop.store(true, Ordering::Relaxed);
+            if let Some(t) = t.take() {
+                let bytes = t.join().unwrap_or(0);
+                println!("load: the remote viewer took {} KiB", bytes / 1024);
+            }
+        }
+    }
+}
+
+fn viewer(gentrack: &std::path::Path, browser: &std::path::Path, prefix: &str, cameras: usize) -> (Killed, Watcher) {
     use std::io::BufRead;
     let mut cmd = std::process::Command::new(gentrack);
     cmd.args(["web", "--iox-prefix", prefix, "--listen", "127.0.0.1:0"]);
@@ -69,16 +109,27 @@ fn viewer(gentrack: &std::path::Path, browser: &std::path::Path, prefix: &str, c
     let mut line = String::new();
     std::io::BufReader::new(web.stdout.take().unwrap()).read_line(&mut line).unwrap();
     let base = line.split_whitespace().find(|w| w.starts_with("http://")).expect("web's address").trim_end_matches('/');
-    let page = Killed(
-        std::process::Command::new(browser)
-            .args(["--headless", "--no-sandbox", "--disable-gpu", "--remote-debugging-port=0", "--window-size=1300,760"])
-            .arg(format!("{base}/camera/live0"))
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .expect("starting the browser"),
-    );
-    println!("load: gentrack web at {base}, a headless browser watching live0");
+    let page = if browser == std::path::Path::new("remote") {
+        let stop = Arc::new(AtomicBool::new(false));
+        Watcher::Remote(stop.clone(), Some(remote_viewer(base.to_string(), stop)))
+    } else {
+        Watcher::Browser(Killed(
+            std::process::Command::new(browser)
+                .args([
+                    "--headless",
+                    "--no-sandbox",
+                    "--disable-gpu",
+                    "--remote-debugging-port=0",
+                    "--window-size=1300,760",
+                ])
+                .arg(format!("{base}/camera/live0"))
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .expect("starting the browser"),
+        ))
+    };
+    println!("load: gentrack web at {base}, {} watching live0", browser.display());
     (Killed(web), page)
 }
 
@@ -200,6 +251,9 @@ fn main() {
         .collect();
 
     let _viewer = a.web.as_ref().map(|g| viewer(g, &a.browser, &prefix, a.cameras));
+    // The cameras start once everything is up, with or without a viewer: start-up (a browser's
+    // above all) is not what serving costs.
+    std::thread::sleep(Duration::from_secs(3));
     let lives: Vec<_> = (0..a.cameras)
         .map(|c| {
             let (p, seq, frames, fps) = (prefix.clone(), seq.clone(), frames.clone(), a.fps);

@@ -324,8 +324,10 @@ fn jpeg_of(s: &Shared) -> Result<Option<Arc<Vec<u8>>>> {
     let Some(p) = pic.as_mut() else { return Ok(None) };
     if p.jpeg.is_none() {
         let mut out = Vec::new();
-        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 80)
-            .encode(&p.rgb, p.width as u32, p.height as u32, image::ExtendedColorType::Rgb8)
+        let (w, h) = (u16::try_from(p.width)?, u16::try_from(p.height)?);
+        // jpeg-encoder: SIMD colour conversion and DCT, a few times faster than image's own.
+        jpeg_encoder::Encoder::new(&mut out, 80)
+            .encode(&p.rgb, w, h, jpeg_encoder::ColorType::Rgb)
             .with_context(|| format!("encoding frame {}", p.frame_id))?;
         p.jpeg = Some(Arc::new(out));
     }
