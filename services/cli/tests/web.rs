@@ -13,6 +13,42 @@ use std::io::BufRead;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
+/// ChromeDriver, when it and Chromium are installed; otherwise says why the test skips.
+fn browser() -> Option<std::path::PathBuf> {
+    let d = on_path(&["chromedriver"]).filter(|_| on_path(&["chromium", "google-chrome"]).is_some());
+    if d.is_none() {
+        eprintln!("skipping: no Chromium and ChromeDriver found (Debian: apt-get install chromium chromium-driver)");
+    }
+    d
+}
+
+/// Share of the canvas (`w` x `h` page pixels from the top left) in the page's blank colour.
+fn blank_share(img: &image::RgbImage, w: u32, h: u32) -> f64 {
+    let blank = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let p = img.get_pixel(x, y);
+            (p[0] as i32 - 42).abs() < 6 && (p[1] as i32 - 45).abs() < 6 && (p[2] as i32 - 51).abs() < 6
+        })
+        .count();
+    blank as f64 / (w * h) as f64
+}
+
+/// Of the matched tracks in `state` (boxes in stream pixels, drawn `k` times smaller): how many,
+/// how many drawn in their colour where they are, how many found moved by half a box.
+fn outlines(img: &image::RgbImage, state: &serde_json::Value, k: f64) -> (usize, usize, usize) {
+    let (mut strong, mut drawn, mut moved) = (0, 0, 0);
+    for t in state["tracks"].as_array().unwrap().iter().filter(|t| t["state"] == 0) {
+        let f = |n: &str| t[n].as_f64().unwrap() * k;
+        let b = [f("x"), f("y"), f("w"), f("h")];
+        let want = colour(t["id"].as_u64().unwrap());
+        strong += 1;
+        drawn += (outline_share(img, b, want) >= 0.8) as usize;
+        moved += (outline_share(img, [b[0] + b[2] / 2.0, b[1] + b[3] / 2.0, b[2], b[3]], want) >= 0.8) as usize;
+    }
+    (strong, drawn, moved)
+}
+
 /// The first of `names` on PATH.
 fn on_path(names: &[&str]) -> Option<std::path::PathBuf> {
     let path = std::env::var("PATH").unwrap_or_default();
@@ -20,8 +56,9 @@ fn on_path(names: &[&str]) -> Option<std::path::PathBuf> {
 }
 
 /// Opens `url` in headless Chromium through ChromeDriver (WebDriver), waits until the page has
-/// drawn the picture of frame `frame` under its boxes, and saves a screenshot to `out`.
-fn screenshot(driver: &std::path::Path, url: &str, frame: usize, out: &std::path::Path) {
+/// drawn frame `frame` (`what` is `picture` for the frame's picture under the boxes, `frame`
+/// for the boxes alone), and saves a screenshot to `out`.
+fn screenshot(driver: &std::path::Path, url: &str, what: &str, frame: usize, out: &std::path::Path) {
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let drv = Killed(
         std::process::Command::new(driver)
@@ -50,7 +87,7 @@ fn screenshot(driver: &std::path::Path, url: &str, frame: usize, out: &std::path
             &format!("/session/{session}/execute/sync"),
             serde_json::json!({"script": "return window.gentrackDrawn || null", "args": []}),
         );
-        if drawn["value"]["picture"] == frame {
+        if drawn["value"][what] == frame {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(30), "the page did not draw frame {frame}: {drawn}");
@@ -105,10 +142,7 @@ fn outline_share(img: &image::RgbImage, b: [f64; 4], want: [f64; 3]) -> f64 {
 
 #[test]
 fn the_web_view_shows_the_frame_and_every_track_in_a_real_browser() {
-    let Some(driver) = on_path(&["chromedriver"]).filter(|_| on_path(&["chromium", "google-chrome"]).is_some()) else {
-        eprintln!("skipping: no Chromium and ChromeDriver found (Debian: apt-get install chromium chromium-driver)");
-        return;
-    };
+    let Some(driver) = browser() else { return };
     let p = prefix("web");
     let dir = tmpdir("web");
     let zones = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/barn-zones.toml");
@@ -148,7 +182,7 @@ fn the_web_view_shows_the_frame_and_every_track_in_a_real_browser() {
         s = state(&base);
     }
     let shot = dir.join("web.png");
-    screenshot(&driver, &format!("{base}/camera/barn"), frames, &shot);
+    screenshot(&driver, &format!("{base}/camera/barn"), "picture", frames, &shot);
     let s = state(&base);
     drop((web, daemon));
     let img = image::open(&shot).expect("a screenshot").to_rgb8();
@@ -162,31 +196,67 @@ fn the_web_view_shows_the_frame_and_every_track_in_a_real_browser() {
     // The frame is there: the canvas (960 px wide for the 1280 px barn) is not blank.
     assert_eq!(s["picture"], frames, "{s}");
     let k = 960.0 / 1280.0;
-    let (cw, ch) = (960u32, 540u32);
-    let blank = (0..ch)
-        .flat_map(|y| (0..cw).map(move |x| (x, y)))
-        .filter(|&(x, y)| {
-            let p = img.get_pixel(x, y);
-            (p[0] as i32 - 42).abs() < 6 && (p[1] as i32 - 45).abs() < 6 && (p[2] as i32 - 51).abs() < 6
-        })
-        .count();
-    assert!(blank * 50 < (cw * ch) as usize, "{blank} blank pixels: no frame drawn");
+    assert!(blank_share(&img, 960, 540) < 0.02, "no frame drawn");
     // Every matched track's box is drawn in its colour where the track is; the same outline
     // moved by half a box is not.
-    let tracks = s["tracks"].as_array().unwrap();
-    let (mut drawn, mut strong, mut moved) = (0, 0, 0);
-    for t in tracks.iter().filter(|t| t["state"] == 0) {
-        let f = |n: &str| t[n].as_f64().unwrap() * k;
-        let b = [f("x"), f("y"), f("w"), f("h")];
-        let want = colour(t["id"].as_u64().unwrap());
-        strong += 1;
-        drawn += (outline_share(&img, b, want) >= 0.8) as usize;
-        moved += (outline_share(&img, [b[0] + b[2] / 2.0, b[1] + b[3] / 2.0, b[2], b[3]], want) >= 0.8) as usize;
-    }
+    let (strong, drawn, moved) = outlines(&img, &s, k);
     eprintln!("{drawn} of {strong} boxes drawn; {moved} found moved by half a box");
     assert!(strong >= 8, "{s}");
     assert!(drawn * 10 >= strong * 9, "{drawn} of {strong} boxes drawn");
     assert!(moved * 10 <= strong * 2, "boxes found where no track is: {moved} of {strong}");
+}
+
+/// Detections without frames (as from MOT17's public detections): the boxes on a blank canvas
+/// as large as they reach, each where its track is.
+#[test]
+fn the_web_view_draws_tracks_without_frames() {
+    let Some(driver) = browser() else { return };
+    let p = prefix("webnf");
+    let dir = tmpdir("webnf");
+    assert!(bin()
+        .args(["sim", "--scene", "crowd", "--frames", "40", "--seed", "3", "--out"])
+        .arg(dir.join("crowd"))
+        .status()
+        .unwrap()
+        .success());
+    let daemon =
+        Killed(daemon_bin().args(["--camera", "crowd", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap());
+    let mut web = bin()
+        .args(["web", "--camera", "crowd", "--listen", "127.0.0.1:0", "--iox-prefix", &p])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(web.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let web = Killed(web);
+    let base = line.split_whitespace().find(|w| w.starts_with("http://")).unwrap().trim_end_matches('/').to_string();
+    let replay = bin()
+        .args(["replay", "--camera", "crowd", "--fps", "30", "--iox-prefix", &p, "--det"])
+        .arg(dir.join("crowd/det.txt"))
+        .spawn()
+        .unwrap();
+    assert!(wait(replay, Duration::from_secs(60)).success());
+    let state = || -> serde_json::Value {
+        ureq::get(&format!("{base}/camera/crowd/state")).call().unwrap().into_json().unwrap()
+    };
+    let t0 = Instant::now();
+    while state()["frame_id"] != 40 {
+        assert!(t0.elapsed() < Duration::from_secs(20), "the view did not reach the last list");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let shot = dir.join("web.png");
+    screenshot(&driver, &format!("{base}/camera/crowd"), "frame", 40, &shot);
+    let s = state();
+    drop((web, daemon));
+    assert_eq!(s["picture"], 0, "{s}");
+    let (w, h) = (s["width"].as_f64().unwrap(), s["height"].as_f64().unwrap());
+    assert!(w > 0.0 && h > 0.0 && w % 16.0 == 0.0, "{s}");
+    let img = image::open(&shot).unwrap().to_rgb8();
+    let k = 960.0 / w;
+    assert!(blank_share(&img, 960, (h * k) as u32) > 0.5, "a canvas without a picture is blank but for the boxes");
+    let (strong, drawn, moved) = outlines(&img, &s, k);
+    eprintln!("without frames: {drawn} of {strong} boxes drawn; {moved} found moved");
+    assert!(strong >= 8 && drawn * 10 >= strong * 9 && moved * 10 <= strong * 2, "{drawn} {strong} {moved}");
 }
 
 /// A child killed when dropped.
