@@ -220,11 +220,20 @@ fn frames_feed_appearance(pipeline: bool) {
 
 #[test]
 fn daemon_binary_exits_cleanly_on_sigterm() {
-    let p = prefix("sig");
-    let d = tmpdir("sig");
+    exits_cleanly_on(rustix::process::Signal::TERM, "sig");
+}
+
+#[test]
+fn daemon_binary_exits_cleanly_on_sighup() {
+    exits_cleanly_on(rustix::process::Signal::HUP, "hup");
+}
+
+fn exits_cleanly_on(sig: rustix::process::Signal, name: &str) {
+    let p = prefix(name);
+    let d = tmpdir(name);
     let log = d.join("e2e.hlog");
     let child = daemon_bin()
-        .args(["--camera", "sig", "--iox-prefix", &p, "--histogram-log"])
+        .args(["--camera", name, "--iox-prefix", &p, "--histogram-log"])
         .arg(&log)
         .stderr(Stdio::null())
         .spawn();
@@ -235,14 +244,18 @@ fn daemon_binary_exits_cleanly_on_sigterm() {
     // Wait until the daemon's services exist (its detections subscriber is up).
     let t0 = Instant::now();
     let stats = bin()
-        .args(["stats", "--camera", "sig", "--iox-prefix", &p, "--count", "1"])
+        .args(["stats", "--camera", name, "--iox-prefix", &p, "--count", "1"])
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
     let out = stats.wait_with_output().unwrap();
-    assert!(String::from_utf8_lossy(&out.stdout).contains("sig frames 0"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains(&format!("{name} frames 0")),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     assert!(t0.elapsed() < Duration::from_secs(30));
-    signal(&child, rustix::process::Signal::TERM);
+    signal(&child, sig);
     let status = wait(child, Duration::from_secs(20));
     assert!(status.success(), "{status:?}");
     // The log is written, with no intervals: the daemon tracked nothing, and plot says so.

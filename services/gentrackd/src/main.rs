@@ -93,7 +93,13 @@ fn main() -> ExitCode {
         );
         return ExitCode::SUCCESS;
     }
-    let shutdown = AtomicBool::new(false);
+    // SIGINT and SIGTERM reach the WaitSets; SIGHUP (a closed terminal, a session ending)
+    // would kill the daemon without its final stats, histogram log and clean-up of the frame
+    // segments, so it stops the daemon the same way.
+    let shutdown = std::sync::Arc::new(AtomicBool::new(false));
+    if let Err(e) = signal_hook::flag::register(signal_hook::consts::SIGHUP, shutdown.clone()) {
+        eprintln!("gentrackd: cannot handle SIGHUP: {e}");
+    }
     match run_all(&cfgs, &shutdown) {
         Ok(_) => ExitCode::SUCCESS,
         Err(e) => {
