@@ -152,18 +152,8 @@ fn the_web_view_shows_the_frame_and_every_track_in_a_real_browser() {
         .spawn()
         .unwrap();
     let daemon = Killed(daemon);
-    let mut web = bin()
-        .args(["web", "--camera", "barn", "--listen", "127.0.0.1:0", "--monitor", "live", "--iox-prefix", &p])
-        .arg("--zones")
-        .arg(&zones)
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    std::io::BufReader::new(web.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    let web = Killed(web);
-    let base = line.split_whitespace().find(|w| w.starts_with("http://")).expect("the URL").trim_end_matches('/');
-    let base = base.to_string();
+    let (web, base) =
+        serve_web(&["--camera", "barn", "--monitor", "live", "--iox-prefix", &p, "--zones", zones.to_str().unwrap()]);
     // 60 frames of the barn at 30 fps, with its frames; replay waits for the daemon's lists.
     let frames = 60;
     let replay = bin()
@@ -221,15 +211,7 @@ fn the_web_view_draws_tracks_without_frames() {
         .success());
     let daemon =
         Killed(daemon_bin().args(["--camera", "crowd", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap());
-    let mut web = bin()
-        .args(["web", "--camera", "crowd", "--listen", "127.0.0.1:0", "--iox-prefix", &p])
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    std::io::BufReader::new(web.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    let web = Killed(web);
-    let base = line.split_whitespace().find(|w| w.starts_with("http://")).unwrap().trim_end_matches('/').to_string();
+    let (web, base) = serve_web(&["--camera", "crowd", "--iox-prefix", &p]);
     let replay = bin()
         .args(["replay", "--camera", "crowd", "--fps", "30", "--iox-prefix", &p, "--det"])
         .arg(dir.join("crowd/det.txt"))
@@ -257,6 +239,15 @@ fn the_web_view_draws_tracks_without_frames() {
     let (strong, drawn, moved) = outlines(&img, &s, k);
     eprintln!("without frames: {drawn} of {strong} boxes drawn; {moved} found moved");
     assert!(strong >= 8 && drawn * 10 >= strong * 9 && moved * 10 <= strong * 2, "{drawn} {strong} {moved}");
+}
+
+/// `gentrack web ARGS` on a free loopback port, and the address it prints.
+fn serve_web(args: &[&str]) -> (Killed, String) {
+    let mut web = bin().args(["web", "--listen", "127.0.0.1:0"]).args(args).stdout(Stdio::piped()).spawn().unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(web.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let base = line.split_whitespace().find(|w| w.starts_with("http://")).expect("the URL").trim_end_matches('/');
+    (Killed(web), base.to_string())
 }
 
 /// A child killed when dropped.
