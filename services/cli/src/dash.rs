@@ -28,6 +28,9 @@ pub struct DashArgs {
     /// Print plain lines instead of redrawing the screen.
     #[arg(long)]
     plain: bool,
+    /// Take the stats from a bridge over Zenoh instead of from this host's shared memory.
+    #[command(flatten)]
+    zenoh: crate::bridge::ZenohArgs,
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
@@ -76,6 +79,14 @@ fn screen(latest: &BTreeMap<String, wire::StatsSnapshot>, plain: bool) -> String
 }
 
 pub fn dashboard(a: DashArgs) -> Result<()> {
+    let latest: metrics::Latest = Arc::default();
+    if let Some(addr) = &a.prometheus {
+        let bound = metrics::serve(metrics::loopback(addr)?, latest.clone(), a.cameras.clone())?;
+        eprintln!("gentrack dashboard: metrics at http://{bound}/metrics");
+    }
+    if a.zenoh.any() {
+        return dashboard_remote(&a, &latest);
+    }
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
@@ -87,11 +98,6 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
         ports.push((c.clone(), svc, sub, listener));
     }
     let guards: Vec<_> = ports.iter().map(|p| waitset.attach_notification(&p.3)).collect::<Result<_, _>>()?;
-    let latest: metrics::Latest = Arc::default();
-    if let Some(addr) = &a.prometheus {
-        let bound = metrics::serve(metrics::loopback(addr)?, latest.clone(), a.cameras.clone())?;
-        eprintln!("gentrack dashboard: metrics at http://{bound}/metrics");
-    }
     let start = Instant::now();
     loop {
         let r = waitset.wait_and_process_once_with_timeout(
@@ -113,10 +119,7 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
             }
         }
         if changed {
-            let now: BTreeMap<String, wire::StatsSnapshot> =
-                latest.lock().expect("stats lock").iter().map(|(c, (s, _))| (c.clone(), *s)).collect();
-            print!("{}", screen(&now, a.plain));
-            std::io::stdout().flush()?;
+            redraw(&latest, a.plain)?;
         }
         if matches!(
             r,
@@ -128,6 +131,42 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
             return Ok(());
         }
     }
+}
+
+fn redraw(latest: &metrics::Latest, plain: bool) -> Result<()> {
+    let now: BTreeMap<String, wire::StatsSnapshot> =
+        latest.lock().expect("stats lock").iter().map(|(c, (s, _))| (c.clone(), *s)).collect();
+    print!("{}", screen(&now, plain));
+    std::io::stdout().flush()?;
+    Ok(())
+}
+
+/// The same view of cameras on another host, from a bridge's stats over Zenoh.
+fn dashboard_remote(a: &DashArgs, latest: &metrics::Latest) -> Result<()> {
+    let (session, site) = a.zenoh.open()?;
+    let mut feed = wire::zenoh_link::RemoteFeed::new(session, &site, &a.cameras, wire::zenoh_link::Topics::StatsOnly)?;
+    let stop = crate::signals::stop_flag()?;
+    let start = Instant::now();
+    let mut taken: BTreeMap<String, u64> = BTreeMap::new();
+    while !stop.load(std::sync::atomic::Ordering::Relaxed)
+        && !a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d)
+    {
+        feed.receive(Duration::from_millis(500), &mut |_| {});
+        let mut changed = false;
+        for c in &a.cameras {
+            if let Some(s) = feed.latest_stats(c) {
+                if taken.get(c) != Some(&s.snapshot.taken_ns) {
+                    taken.insert(c.clone(), s.snapshot.taken_ns);
+                    latest.lock().expect("stats lock").insert(c.clone(), (s.snapshot, Instant::now()));
+                    changed = true;
+                }
+            }
+        }
+        if changed {
+            redraw(latest, a.plain)?;
+        }
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]

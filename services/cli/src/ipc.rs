@@ -275,7 +275,7 @@ pub struct TapArgs {
     /// Camera name.
     #[arg(long)]
     camera: String,
-    /// Write MOTChallenge result rows here.
+    /// Write MOTChallenge result rows here (default: standard output).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Stop after this many track lists.
@@ -288,15 +288,102 @@ pub struct TapArgs {
     #[arg(long, default_value_t = 30.0)]
     wait_secs: f64,
     /// Write {"count", "missed", "e2e_us": {"p50","p99","p999","max"}} here (latency from the
-    /// capture stamp to receipt; missed = lists lost to this subscriber's queue overflowing).
+    /// capture stamp to receipt; missed = lists the daemon published that this tap lost).
+    /// Remotely the latency is on CLOCK_REALTIME, so it needs synchronised clocks.
     #[arg(long)]
     latency: Option<PathBuf>,
+    /// Take the lists from a bridge over Zenoh instead of from this host's shared memory.
+    #[command(flatten)]
+    zenoh: crate::bridge::ZenohArgs,
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
 }
 
+/// What a tap does with each list, from whichever side it comes.
+struct Rows {
+    sink: Box<dyn Write>,
+    h: Histogram<u64>,
+    row: String,
+    count: u64,
+    limit: Option<u64>,
+    last: Instant,
+    io_err: Option<std::io::Error>,
+}
+
+impl Rows {
+    fn done(&self) -> bool {
+        self.limit.is_some_and(|c| self.count >= c)
+    }
+
+    /// Writes one list; `latency_ns` from its capture to now.
+    fn take(&mut self, l: &wire::peer::TrackList, latency_ns: u64) {
+        if self.done() {
+            return;
+        }
+        self.h.record(latency_ns.max(1)).ok();
+        self.row.clear();
+        for t in &l.tracks {
+            gentrack::mot::format_row(l.header.frame_id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut self.row);
+        }
+        if let Err(e) = self.sink.write_all(self.row.as_bytes()).and_then(|_| self.sink.flush()) {
+            self.io_err.get_or_insert(e);
+        }
+        self.count += 1;
+        self.last = Instant::now();
+    }
+
+    /// Whether to stop: the count reached, or idle too long.
+    fn stop(&mut self, a: &TapArgs) -> Result<bool> {
+        if let Some(e) = self.io_err.take() {
+            return Err(anyhow!(e).context("writing track rows"));
+        }
+        let idle = self.last.elapsed().as_secs_f64();
+        Ok(self.done() || a.idle_exit.is_some_and(|i| if self.count > 0 { idle > i } else { idle > a.wait_secs }))
+    }
+}
+
 pub fn tap(a: TapArgs) -> Result<()> {
+    // Rows go out as they come: to the file, or to stdout without --out.
+    let sink: Box<dyn Write> = match &a.out {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?,
+        )),
+        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+    };
+    let mut rows = Rows {
+        sink,
+        h: Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds"),
+        row: String::new(),
+        count: 0,
+        limit: a.count,
+        last: Instant::now(),
+        io_err: None,
+    };
+    let (missed, dropped, source) = if a.zenoh.any() { tap_remote(&a, &mut rows)? } else { tap_local(&a, &mut rows)? };
+    rows.sink.flush().context("writing track rows")?;
+    if missed > 0 {
+        eprintln!("gentrack tap: {missed} track lists missed (published by gentrackd, never received here)");
+    }
+    if dropped > 0 {
+        eprintln!(
+            "gentrack tap: {dropped} track lists dropped (not from gentrackd's publisher, forged, or another encoding)"
+        );
+    }
+    if let Some(p) = &a.latency {
+        let (h, us) = (&rows.h, |v: u64| v as f64 / 1000.0);
+        let j = serde_json::json!({"count": rows.count, "missed": missed, "foreign": dropped, "e2e_us": {"p50": us(h.value_at_quantile(0.5)), "p99": us(h.value_at_quantile(0.99)), "p999": us(h.value_at_quantile(0.999)), "max": us(h.max())}});
+        let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?;
+        writeln!(f, "{j}")?;
+    }
+    if rows.count == 0 {
+        bail!("no track list received from gentrackd on camera {} ({source})", a.camera);
+    }
+    Ok(())
+}
+
+/// Lists from this host's shared memory: (missed, dropped, where from).
+fn tap_local(a: &TapArgs, rows: &mut Rows) -> Result<(u64, u64, String)> {
     let (node, prefix) = node(a.iox_prefix.as_deref())?;
     let svc = wire::Services::open(&node, &a.camera)?;
     let mut feed = wire::peer::TrackFeed::new(&svc)?;
@@ -304,78 +391,54 @@ pub fn tap(a: TapArgs) -> Result<()> {
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let guard = waitset.attach_notification(&listener)?;
     let stats_guard = waitset.attach_notification(&stats_listener)?;
-    // Rows go out as they come: to the file, or to stdout without --out.
-    let mut sink: Box<dyn Write> = match &a.out {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?,
-        )),
-        None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
-    };
-    let mut h = Histogram::<u64>::new_with_bounds(1, 600_000_000_000, 3).expect("histogram bounds");
-    let mut row = String::new();
-    let mut count = 0u64;
-    let mut last = Instant::now();
-    let mut io_err = None;
-    'outer: loop {
+    loop {
         let stop_signal = wire::wait_and_drain(
             &waitset,
             &[(&listener, &guard), (&stats_listener, &stats_guard)],
             Duration::from_millis(50),
         )?;
-        let mut done = false;
-        feed.receive(&mut |l| {
-            if done {
-                return;
-            }
-            let now = wire::monotonic_ns();
-            h.record(now.saturating_sub(l.header.capture_ns).max(1)).ok();
-            row.clear();
-            for t in &l.tracks {
-                gentrack::mot::format_row(l.header.frame_id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut row);
-            }
-            if let Err(e) = sink.write_all(row.as_bytes()).and_then(|_| sink.flush()) {
-                io_err.get_or_insert(e);
-            }
-            count += 1;
-            last = Instant::now();
-            done = a.count.is_some_and(|c| count >= c);
-        })?;
-        if let Some(e) = io_err.take() {
-            return Err(anyhow!(e).context("writing track rows"));
-        }
-        if done || stop_signal {
-            break 'outer;
-        }
-        if let Some(idle) = a.idle_exit {
-            if count > 0 && last.elapsed().as_secs_f64() > idle
-                || count == 0 && last.elapsed().as_secs_f64() > a.wait_secs
-            {
-                break;
-            }
+        feed.receive(&mut |l| rows.take(l, wire::monotonic_ns().saturating_sub(l.header.capture_ns)))?;
+        if rows.stop(a)? || stop_signal {
+            break;
         }
     }
-    sink.flush().context("writing track rows")?;
     let c = feed.counts();
-    if c.missed > 0 {
-        eprintln!("gentrack tap: {} track lists missed (this subscriber fell behind)", c.missed);
+    Ok((c.missed, c.foreign + c.unjudged + c.bad_length, format!("prefix {prefix}")))
+}
+
+/// Lists from a bridge over Zenoh: (missed, dropped, where from).
+fn tap_remote(a: &TapArgs, rows: &mut Rows) -> Result<(u64, u64, String)> {
+    let (session, site) = a.zenoh.open()?;
+    let mut feed = wire::zenoh_link::RemoteFeed::new(
+        session,
+        &site,
+        std::slice::from_ref(&a.camera),
+        wire::zenoh_link::Topics::TracksAndStats,
+    )?;
+    let stop = crate::signals::stop_flag()?;
+    let (mut connected, mut looked) = (false, Instant::now() - Duration::from_secs(1));
+    loop {
+        if looked.elapsed() >= Duration::from_millis(250) {
+            looked = Instant::now();
+            if feed.connected() != connected {
+                connected = !connected;
+                let what = if connected { "connected over zenoh" } else { "zenoh connection lost, retrying" };
+                eprintln!("gentrack tap: {what}");
+            }
+        }
+        feed.receive(Duration::from_millis(50), &mut |r| {
+            rows.take(&r.list, wire::realtime_ns().saturating_sub(r.capture_realtime_ns))
+        });
+        if rows.stop(a)? || stop.load(std::sync::atomic::Ordering::Relaxed) {
+            break;
+        }
     }
-    if c.foreign + c.bad_length + c.unjudged > 0 {
-        eprintln!(
-            "gentrack tap: {} track lists not from gentrackd's publisher and {} with forged lengths were dropped",
-            c.foreign + c.unjudged,
-            c.bad_length
-        );
+    let c = feed.counts();
+    let from = format!("zenoh key {}", wire::zenoh_link::key(&site, &a.camera, "tracks"));
+    if c.refused > 0 && rows.count == 0 {
+        bail!("{} messages on {from} refused (see the warnings above)", c.refused);
     }
-    if let Some(p) = &a.latency {
-        let us = |v: u64| v as f64 / 1000.0;
-        let j = serde_json::json!({"count": count, "missed": c.missed, "foreign": c.foreign + c.unjudged, "e2e_us": {"p50": us(h.value_at_quantile(0.5)), "p99": us(h.value_at_quantile(0.99)), "p999": us(h.value_at_quantile(0.999)), "max": us(h.max())}});
-        let mut f = std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?;
-        writeln!(f, "{j}")?;
-    }
-    if count == 0 {
-        bail!("no track list received from gentrackd on camera {} (prefix {prefix})", a.camera);
-    }
-    Ok(())
+    Ok((c.missed, c.refused, from))
 }
 
 #[derive(clap::Args)]

@@ -1,11 +1,13 @@
 //! `gentrack`: run the tracker on MOTChallenge files, score results, make synthetic scenes.
 
+mod bridge;
 mod dash;
 mod demo;
 mod eval;
 mod files;
 mod ipc;
 mod metrics;
+mod signals;
 mod sim;
 mod track;
 mod web;
@@ -32,6 +34,8 @@ enum Cmd {
     Replay(ipc::ReplayArgs),
     /// Subscribe to a camera's track lists and write them as MOTChallenge rows.
     Tap(ipc::TapArgs),
+    /// Carry cameras' track lists and stats to other hosts over Zenoh.
+    Bridge(bridge::BridgeArgs),
     /// Print a camera's live statistics.
     Stats(ipc::StatsArgs),
     /// Live latency view of cameras (and a Prometheus endpoint on loopback).
@@ -61,6 +65,7 @@ fn main() -> ExitCode {
         Cmd::Replay(a) => ipc::replay(a),
         Cmd::Tap(a) => ipc::tap(a),
         Cmd::Stats(a) => ipc::stats(a),
+        Cmd::Bridge(a) => bridge::bridge(a),
         Cmd::Dashboard(a) => dash::dashboard(a),
         Cmd::Plot(a) => dash::plot(a),
         Cmd::Web(a) => web::web(a),

@@ -9,6 +9,8 @@ use iceoryx2::prelude::*;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -36,6 +38,19 @@ struct Args {
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
+    /// Take the lists from a bridge over Zenoh: an endpoint to connect to, such as
+    /// tcp/10.0.0.5:7447 (repeatable).
+    #[arg(long)]
+    zenoh_connect: Vec<String>,
+    /// Zenoh endpoint to listen on for bridges that connect here (repeatable).
+    #[arg(long)]
+    zenoh_listen: Vec<String>,
+    /// Zenoh configuration file (JSON5: TLS, user and password, routers).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Site of the camera in the Zenoh keys gentrack/<site>/<camera>/... (default: this host's name).
+    #[arg(long)]
+    site: Option<String>,
     /// Check the --config file (zones, limits) and exit: 0 when it is valid.
     #[arg(long, requires = "config")]
     check_config: bool,
@@ -50,13 +65,97 @@ fn settings(path: &Option<PathBuf>) -> Result<Settings> {
 fn run(a: Args) -> Result<()> {
     let settings = settings(&a.config)?;
     let path = a.config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-    let mut monitor = Monitor::new(settings).map_err(|e| anyhow!("{path}: {e}"))?;
+    let monitor = Monitor::new(settings).map_err(|e| anyhow!("{path}: {e}"))?;
     if a.check_config {
         let s = monitor.settings();
         let zones: Vec<&str> = s.zones.iter().map(|z| z.name.as_str()).collect();
         println!("{path}: valid; {} zones ({}), lying class {}", zones.len(), zones.join(", "), s.lying_class);
         return Ok(());
     }
+    let out: Box<dyn Write> = match &a.out {
+        Some(p) => Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?,
+        )),
+        None => Box::new(std::io::stdout()),
+    };
+    let mut f = Follow { monitor, out, every: a.summary_every, next_summary: None, t_last: 0.0, failed: None };
+    let (count, dropped) = if remote(&a) { follow_remote(&a, &mut f)? } else { follow_local(&a, &mut f)? };
+    if let Some(e) = f.failed.take() {
+        return Err(e);
+    }
+    if dropped > 0 {
+        eprintln!("gentrack-monitor: {dropped} track lists not from gentrackd were dropped");
+    }
+    let _ = count;
+    let mut v = serde_json::to_value(f.monitor.summary(f.t_last))?;
+    v["event"] = "herd_summary".into();
+    writeln!(f.out, "{v}")?;
+    f.out.flush()?;
+    Ok(())
+}
+
+fn remote(a: &Args) -> bool {
+    !a.zenoh_connect.is_empty() || !a.zenoh_listen.is_empty() || a.zenoh_config.is_some()
+}
+
+/// The monitor and where its events go, fed one list at a time from either side.
+struct Follow {
+    monitor: Monitor,
+    out: Box<dyn Write>,
+    every: f64,
+    next_summary: Option<f64>,
+    t_last: f64,
+    failed: Option<anyhow::Error>,
+}
+
+impl Follow {
+    /// One list; `time` is its capture as wall-clock time.
+    fn list(&mut self, l: &wire::peer::TrackList, time: String) {
+        if self.failed.is_some() {
+            return;
+        }
+        let t = l.header.capture_ns as f64 / 1e9;
+        self.t_last = t;
+        let seen: Vec<Sighting> = l.tracks.iter().map(Sighting::from).collect();
+        let write = || -> Result<()> {
+            for e in self.monitor.update(t, &seen) {
+                let mut v = serde_json::to_value(&e)?;
+                v["time"] = time.clone().into();
+                writeln!(self.out, "{v}")?;
+            }
+            let due = *self.next_summary.get_or_insert(t + self.every);
+            if t >= due {
+                let mut v = serde_json::to_value(self.monitor.summary(t))?;
+                v["event"] = "herd_summary".into();
+                v["time"] = time.into();
+                writeln!(self.out, "{v}")?;
+                self.out.flush()?;
+                self.next_summary = Some(due + self.every);
+            }
+            Ok(())
+        };
+        if let Err(e) = write() {
+            self.failed = Some(e);
+        }
+    }
+}
+
+/// Stop conditions shared by both sides.
+struct Until {
+    count: u64,
+    last: Instant,
+}
+
+impl Until {
+    fn done(&self, a: &Args, f: &Follow) -> bool {
+        f.failed.is_some()
+            || a.count.is_some_and(|c| self.count >= c)
+            || a.idle_exit.is_some_and(|i| self.count > 0 && self.last.elapsed().as_secs_f64() > i)
+    }
+}
+
+/// Lists from this host's shared memory: (lists, dropped).
+fn follow_local(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svc = wire::Services::open(&node, &a.camera)?;
@@ -66,80 +165,56 @@ fn run(a: Args) -> Result<()> {
     let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
     let guard = waitset.attach_notification(&listener)?;
     let stats_guard = waitset.attach_notification(&stats_listener)?;
-    let mut out: Box<dyn Write> = match &a.out {
-        Some(p) => Box::new(std::io::BufWriter::new(
-            std::fs::File::create(p).with_context(|| format!("{}: cannot write", p.display()))?,
-        )),
-        None => Box::new(std::io::stdout()),
-    };
-    let (mut count, mut last, mut seen_any) = (0u64, Instant::now(), false);
-    let mut next_summary: Option<f64> = None;
-    let mut t_last = 0.0;
-    let mut failed: Option<anyhow::Error> = None;
-    'outer: loop {
+    let mut u = Until { count: 0, last: Instant::now() };
+    loop {
         let stop_signal = wire::wait_and_drain(
             &waitset,
             &[(&listener, &guard), (&stats_listener, &stats_guard)],
             Duration::from_millis(100),
         )?;
-        let mut done = false;
         feed.receive(&mut |l| {
-            if done || failed.is_some() {
-                return;
+            if !u.done(a, f) {
+                f.list(l, wall_clock(l.header.capture_ns));
+                u.count += 1;
+                u.last = Instant::now();
             }
-            let t = l.header.capture_ns as f64 / 1e9;
-            t_last = t;
-            let seen: Vec<Sighting> = l.tracks.iter().map(Sighting::from).collect();
-            let mut write = || -> Result<()> {
-                let time = wall_clock(l.header.capture_ns);
-                for e in monitor.update(t, &seen) {
-                    let mut v = serde_json::to_value(&e)?;
-                    v["time"] = time.clone().into();
-                    writeln!(out, "{v}")?;
-                }
-                let due = *next_summary.get_or_insert(t + a.summary_every);
-                if t >= due {
-                    let mut v = serde_json::to_value(monitor.summary(t))?;
-                    v["event"] = "herd_summary".into();
-                    v["time"] = time.into();
-                    writeln!(out, "{v}")?;
-                    out.flush()?;
-                    next_summary = Some(due + a.summary_every);
-                }
-                Ok(())
-            };
-            if let Err(e) = write() {
-                failed = Some(e);
-            }
-            count += 1;
-            seen_any = true;
-            last = Instant::now();
-            done = a.count.is_some_and(|c| count >= c);
         })?;
-        if let Some(e) = failed.take() {
-            return Err(e);
-        }
-        if done || stop_signal {
-            break 'outer;
-        }
-        if let Some(idle) = a.idle_exit {
-            if seen_any && last.elapsed().as_secs_f64() > idle {
-                break;
-            }
+        if stop_signal || u.done(a, f) {
+            break;
         }
     }
     let c = feed.counts();
-    if c.foreign + c.unjudged + c.bad_length > 0 {
-        eprintln!(
-            "gentrack-monitor: {} track lists not from gentrackd were dropped",
-            c.foreign + c.unjudged + c.bad_length
-        );
+    Ok((u.count, c.foreign + c.unjudged + c.bad_length))
+}
+
+/// Lists from a bridge over Zenoh: (lists, dropped).
+fn follow_remote(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
+    let site = wire::zenoh_link::site_from(a.site.as_deref())?;
+    let e = wire::zenoh_link::Endpoints {
+        listen: a.zenoh_listen.clone(),
+        connect: a.zenoh_connect.clone(),
+        config: a.zenoh_config.clone(),
+    };
+    let session = wire::zenoh_link::open_session(&e)?;
+    let cameras = std::slice::from_ref(&a.camera);
+    let mut feed =
+        wire::zenoh_link::RemoteFeed::new(session, &site, cameras, wire::zenoh_link::Topics::TracksAndStats)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for s in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(s, stop.clone())?;
     }
-    let mut v = serde_json::to_value(monitor.summary(t_last))?;
-    v["event"] = "herd_summary".into();
-    writeln!(out, "{v}")?;
-    out.flush()?;
-    Ok(())
+    let mut u = Until { count: 0, last: Instant::now() };
+    while !stop.load(Ordering::Relaxed) && !u.done(a, f) {
+        feed.receive(Duration::from_millis(100), &mut |r| {
+            if !u.done(a, f) {
+                let at = std::time::UNIX_EPOCH + Duration::from_nanos(r.capture_realtime_ns);
+                f.list(&r.list, humantime::format_rfc3339_millis(at).to_string());
+                u.count += 1;
+                u.last = Instant::now();
+            }
+        });
+    }
+    Ok((u.count, feed.counts().refused))
 }
 
 /// A monotonic capture stamp as wall-clock time (RFC 3339, UTC), so a farmer's log reads in

@@ -28,6 +28,12 @@ pub enum WireError {
     /// A WaitSet could not be made or waited on.
     #[error("waitset: {0}")]
     WaitSet(String),
+    /// The site name cannot be a key segment.
+    #[error("site name {site:?} must be 1 to 64 letters, digits, '_', '-' or '.'")]
+    BadSite { site: String },
+    /// A Zenoh session, publisher or subscriber could not be made.
+    #[error("{what}: {detail}")]
+    Zenoh { what: String, detail: String },
     /// A sample could not be received.
     #[error("receiving from {service}: {detail}")]
     Receive { service: String, detail: String },

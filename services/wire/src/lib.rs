@@ -11,6 +11,9 @@ mod error;
 mod names;
 pub mod node;
 pub mod peer;
+pub mod remote;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_link;
 
 pub use error::WireError;
 pub use names::{check_camera, check_prefix, MAX_CAMERA_LEN, MAX_PREFIX_LEN};

@@ -124,7 +124,7 @@ impl<'a, S: Service> TrackFeed<'a, S> {
     /// were handed on.
     pub fn receive(&mut self, f: &mut dyn FnMut(&TrackList)) -> Result<usize, WireError> {
         self.receive_stats()?;
-        let mut n = 0;
+        let mut n = self.release_held(f);
         loop {
             let s = match self.tracks.receive() {
                 Ok(Some(s)) => s,
@@ -157,14 +157,22 @@ impl<'a, S: Service> TrackFeed<'a, S> {
                 // for: look once more before calling the list foreign.
                 self.receive_stats()?;
             }
+            n += self.release_held(f);
             n += self.judge(origin, list, f);
         }
+        Ok(n + self.release_held(f))
+    }
+
+    /// Judges the lists held for want of an announcement, once it is here, oldest first and
+    /// before any list that came after them.
+    fn release_held(&mut self, f: &mut dyn FnMut(&TrackList)) -> usize {
+        let mut n = 0;
         if self.daemon.is_some() {
             while let Some((origin, list)) = self.held.pop_front() {
                 n += self.judge(origin, list, f);
             }
         }
-        Ok(n)
+        n
     }
 
     fn judge(&mut self, origin: u128, list: TrackList, f: &mut dyn FnMut(&TrackList)) -> usize {

@@ -1,0 +1,273 @@
+//! Track lists beyond one host: gentrackd -> `gentrack bridge` -> Zenoh over TCP on loopback
+//! (multicast scouting off) -> remote consumers in other processes, against a local tap on the
+//! same run. The Python reader needs PyPI's `eclipse-zenoh==1.10.2` in `$GENTRACK_PYTHON`
+//! (.ci/run installs it); without it that part is skipped with the reason printed.
+
+mod common;
+use common::*;
+
+use rustix::process::Signal;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// A TCP port free on loopback now.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// A child whose stderr lines are read on a thread (and echoed, for the test's log).
+struct Talking {
+    child: Child,
+    lines: mpsc::Receiver<String>,
+}
+
+impl Talking {
+    fn spawn(mut c: Command, name: &'static str) -> Self {
+        let mut child = c.stderr(Stdio::piped()).spawn().unwrap();
+        let err = child.stderr.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(err).lines().map_while(Result::ok) {
+                eprintln!("[{name}] {l}");
+                let _ = tx.send(l);
+            }
+        });
+        Talking { child, lines }
+    }
+
+    /// Waits (at most 30 s) for a line containing `what`.
+    fn expect(&self, what: &str) {
+        let t0 = Instant::now();
+        while t0.elapsed() < Duration::from_secs(30) {
+            if let Ok(l) = self.lines.recv_timeout(Duration::from_millis(100)) {
+                if l.contains(what) {
+                    return;
+                }
+            }
+        }
+        panic!("no line with {what:?} within 30 s");
+    }
+}
+
+fn daemon(p: &str, camera: &str) -> Child {
+    daemon_bin().args(["--camera", camera, "--iox-prefix", p]).stderr(Stdio::inherit()).spawn().unwrap()
+}
+
+fn bridge(p: &str, camera: &str, ep: &str) -> Talking {
+    let mut c = bin();
+    c.args(["bridge", "--camera", camera, "--site", "farm", "--zenoh-listen", ep, "--iox-prefix", p]);
+    Talking::spawn(c, "bridge")
+}
+
+fn remote_tap(camera: &str, ep: &str, out: &Path, extra: &[&str]) -> Talking {
+    let mut c = bin();
+    c.args(["tap", "--camera", camera, "--site", "farm", "--zenoh-connect", ep]).args(extra).arg("--out").arg(out);
+    Talking::spawn(c, "remote tap")
+}
+
+fn local_tap(p: &str, camera: &str, out: &Path, n: usize, latency: &Path) -> Child {
+    bin()
+        .args(["tap", "--camera", camera, "--iox-prefix", p, "--count", &n.to_string(), "--idle-exit", "20"])
+        .arg("--out")
+        .arg(out)
+        .arg("--latency")
+        .arg(latency)
+        .spawn()
+        .unwrap()
+}
+
+fn replay(p: &str, camera: &str, det: &Path, fps: u32) -> Child {
+    bin()
+        .args(["replay", "--camera", camera, "--iox-prefix", p, "--fps", &fps.to_string(), "--wait-taps", "2", "--det"])
+        .arg(det)
+        .spawn()
+        .unwrap()
+}
+
+fn sim(d: &Path, n: usize, seed: u64) {
+    let s = bin()
+        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", &seed.to_string(), "--out"])
+        .arg(d)
+        .status()
+        .unwrap();
+    assert!(s.success());
+}
+
+fn stop(mut c: Child) {
+    signal(&c, Signal::TERM);
+    let t0 = Instant::now();
+    while c.try_wait().unwrap().is_none() {
+        if t0.elapsed() > Duration::from_secs(10) {
+            let _ = c.kill();
+            panic!("did not stop on SIGTERM within 10 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A Python that can import zenoh, or None with the reason printed.
+fn python_with_zenoh() -> Option<String> {
+    let py = std::env::var("GENTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&py).args(["-c", "import zenoh"]).output().map(|o| o.status.success()).unwrap_or(false);
+    if !ok {
+        eprintln!("skipping the Python reader: {py} cannot import zenoh (pip install eclipse-zenoh==1.10.2, or set GENTRACK_PYTHON)");
+        return None;
+    }
+    Some(py)
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// Rows by frame id.
+fn frames(rows: &str) -> std::collections::BTreeMap<u64, String> {
+    let mut m = std::collections::BTreeMap::<u64, String>::new();
+    for l in rows.lines() {
+        let f = l.split(',').next().unwrap().parse().unwrap();
+        let e = m.entry(f).or_default();
+        e.push_str(l);
+        e.push('\n');
+    }
+    m
+}
+
+#[test]
+fn a_remote_tap_receives_every_list_as_the_local_tap_does() {
+    let d = tmpdir("zenoh-rows");
+    let p = prefix("zrows");
+    let n = 300;
+    sim(&d, n, 3);
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let daemon = daemon(&p, "cam0");
+    let bridge = bridge(&p, "cam0", &ep);
+    bridge.expect("gentrack bridge: cam0 to zenoh keys gentrack/farm/<camera>");
+    let n_s = n.to_string();
+    let lat_path = d.join("remote.json");
+    let lat_arg = lat_path.to_str().unwrap();
+    let remote =
+        remote_tap("cam0", &ep, &d.join("remote.txt"), &["--count", &n_s, "--idle-exit", "20", "--latency", lat_arg]);
+    remote.expect("connected over zenoh");
+    let py = python_with_zenoh().map(|py| {
+        let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../zenoh-py/gentrack_zenoh.py");
+        let mut c = Command::new(py);
+        c.arg(script).args(["--connect", &ep, "--site", "farm", "--camera", "cam0", "--rows", "--count", &n_s]);
+        c.stdout(std::fs::File::create(d.join("python.txt")).unwrap());
+        let t = Talking::spawn(c, "python");
+        t.expect("gentrack_zenoh: connected");
+        t
+    });
+    // Both remote readers are connected and subscribed before the first list is sent.
+    bridge.expect("a remote subscriber is listening");
+    std::thread::sleep(Duration::from_millis(500));
+    let local = local_tap(&p, "cam0", &d.join("local.txt"), n, &d.join("local.json"));
+    let rp = replay(&p, "cam0", &d.join("det.txt"), 100);
+    assert!(wait(rp, Duration::from_secs(60)).success());
+    assert!(wait(local, Duration::from_secs(30)).success());
+    assert!(wait(remote.child, Duration::from_secs(30)).success());
+    let local_rows = std::fs::read_to_string(d.join("local.txt")).unwrap();
+    assert_eq!(frames(&local_rows).len(), n, "the local tap has every list");
+    assert_eq!(
+        std::fs::read_to_string(d.join("remote.txt")).unwrap(),
+        local_rows,
+        "remote rows differ from local ones"
+    );
+    let lat = json(&lat_path);
+    assert_eq!((lat["count"].as_u64(), lat["missed"].as_u64()), (Some(n as u64), Some(0)), "{lat}");
+    if let Some(t) = py {
+        assert!(wait(t.child, Duration::from_secs(30)).success());
+        assert_eq!(
+            std::fs::read_to_string(d.join("python.txt")).unwrap(),
+            local_rows,
+            "the Python reader's rows differ"
+        );
+    }
+    stop(bridge.child);
+    stop(daemon);
+}
+
+/// Resident memory of a process in KiB.
+fn rss_kib(c: &Child) -> u64 {
+    let s = std::fs::read_to_string(format!("/proc/{}/status", c.id())).unwrap();
+    let l = s.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
+    l.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+/// Lines in a file (0 while it does not exist).
+fn rows_in(p: &Path) -> usize {
+    std::fs::read_to_string(p).map(|s| s.lines().count()).unwrap_or(0)
+}
+
+fn wait_rows(p: &Path, more_than: usize) {
+    let t0 = Instant::now();
+    while rows_in(p) <= more_than {
+        assert!(t0.elapsed() < Duration::from_secs(30), "{} did not grow past {more_than} rows", p.display());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// The remote side absent, killed and restarted, a remote subscriber that stops reading, and
+/// the bridge killed and restarted, all while a 60 fps stream runs: the daemon tracks every
+/// list, the local tap misses none, the bridge's memory stays bounded, the remote tap comes
+/// back by itself and counts what it lost, and every list it got equals the local one.
+#[test]
+fn the_bridge_and_its_remote_side_come_and_go() {
+    let d = tmpdir("zenoh-faults");
+    let p = prefix("zfault");
+    let n = 900;
+    sim(&d, n, 4);
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let daemon = daemon(&p, "cam0");
+    let b1 = bridge(&p, "cam0", &ep);
+    b1.expect("gentrack bridge: cam0 to zenoh keys");
+    let local = local_tap(&p, "cam0", &d.join("local.txt"), n, &d.join("local.json"));
+    // Nobody listens on the other side when the stream starts.
+    let rp = replay(&p, "cam0", &d.join("det.txt"), 60);
+    std::thread::sleep(Duration::from_secs(1));
+    // A remote tap comes, receives, and is killed.
+    let r1 = remote_tap("cam0", &ep, &d.join("r1.txt"), &["--idle-exit", "30"]);
+    wait_rows(&d.join("r1.txt"), 0);
+    let mut r1 = r1.child;
+    r1.kill().unwrap();
+    r1.wait().unwrap();
+    // Another comes and stops reading for 2 s (SIGSTOP): a stalled subscriber.
+    let lat = d.join("r2.json");
+    let r2 = remote_tap("cam0", &ep, &d.join("r2.txt"), &["--idle-exit", "6", "--latency", lat.to_str().unwrap()]);
+    wait_rows(&d.join("r2.txt"), 0);
+    let before = rss_kib(&b1.child);
+    signal(&r2.child, Signal::STOP);
+    std::thread::sleep(Duration::from_secs(2));
+    let stalled = rss_kib(&b1.child);
+    signal(&r2.child, Signal::CONT);
+    assert!(stalled < before + 8 * 1024, "bridge grew from {before} KiB to {stalled} KiB behind a stalled subscriber");
+    // The bridge is killed and started again on the same endpoint; the remote tap finds it.
+    let got = rows_in(&d.join("r2.txt"));
+    let mut b1 = b1.child;
+    b1.kill().unwrap();
+    b1.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let b2 = bridge(&p, "cam0", &ep);
+    wait_rows(&d.join("r2.txt"), got);
+    assert!(wait(rp, Duration::from_secs(60)).success(), "the daemon tracked every list");
+    assert!(wait(local, Duration::from_secs(30)).success());
+    assert!(wait(r2.child, Duration::from_secs(30)).success());
+    stop(b2.child);
+    stop(daemon);
+    let l = json(&d.join("local.json"));
+    assert_eq!((l["count"].as_u64(), l["missed"].as_u64()), (Some(n as u64), Some(0)), "local tap: {l}");
+    let local_rows = frames(&std::fs::read_to_string(d.join("local.txt")).unwrap());
+    let r2_rows = frames(&std::fs::read_to_string(d.join("r2.txt")).unwrap());
+    for (f, rows) in &r2_rows {
+        assert_eq!(Some(rows), local_rows.get(f), "frame {f} differs remotely");
+    }
+    let r = json(&lat);
+    eprintln!("remote tap after the faults: {r}; bridge {before} KiB, {stalled} KiB behind a stalled subscriber");
+    let (count, missed) = (r["count"].as_u64().unwrap(), r["missed"].as_u64().unwrap());
+    // Lists with no tracks leave no rows, so the rows' frames are a lower bound of the count.
+    assert!(count >= r2_rows.len() as u64 && count < n as u64, "{r}");
+    assert!(missed > 0, "the lists lost while the bridge was down are counted: {r}");
+    assert!(r2_rows.keys().max() == local_rows.keys().max(), "the remote tap had the last list after the restart");
+}
