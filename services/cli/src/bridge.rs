@@ -79,6 +79,11 @@ pub fn bridge(a: BridgeArgs) -> Result<()> {
     if !a.zenoh.any() {
         anyhow::bail!("give --zenoh-listen EP or --zenoh-connect EP (or --zenoh-config FILE)");
     }
+    // The bridge yields to the tracker and local consumers on a shared box: it and every
+    // thread made from here on (Zenoh's runtime) run at a lower priority (nice 10).
+    if let Err(e) = rustix::process::nice(10) {
+        tracing::warn!(error = %e, "cannot lower the bridge's priority");
+    }
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svcs = a.cameras.iter().map(|c| Ok(wire::Services::open(&node, c)?)).collect::<Result<Vec<_>>>()?;
@@ -116,13 +121,16 @@ pub fn bridge(a: BridgeArgs) -> Result<()> {
         .map(|(l, s)| Ok((waitset.attach_notification(l)?, waitset.attach_notification(s)?)))
         .collect::<Result<Vec<_>>>()?;
     let attached: Vec<_> = listeners.iter().zip(&guards).flat_map(|((l, s), (gl, gs))| [(l, gl), (s, gs)]).collect();
-    let ends: Vec<String> = a
+    let mut ends: Vec<String> = a
         .zenoh
         .listen
         .iter()
         .map(|e| format!("listening on {e}"))
         .chain(a.zenoh.connect.iter().map(|e| format!("connecting to {e}")))
         .collect();
+    if let Some(f) = &a.zenoh.config {
+        ends.push(format!("endpoints of {}", f.display()));
+    }
     eprintln!(
         "gentrack bridge: {} to zenoh keys gentrack/{site}/<camera>/{{tracks,stats}} ({})",
         a.cameras.join(", "),

@@ -20,8 +20,18 @@ fn free_port() -> u16 {
 
 /// A child whose stderr lines are read on a thread (and echoed, for the test's log).
 struct Talking {
-    child: Child,
+    child: Option<Child>,
     lines: mpsc::Receiver<String>,
+}
+
+/// A test that fails leaves no process behind.
+impl Drop for Talking {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
 }
 
 impl Talking {
@@ -35,7 +45,16 @@ impl Talking {
                 let _ = tx.send(l);
             }
         });
-        Talking { child, lines }
+        Talking { child: Some(child), lines }
+    }
+
+    fn child(&self) -> &Child {
+        self.child.as_ref().expect("running")
+    }
+
+    /// The process, no longer killed on drop.
+    fn take(mut self) -> Child {
+        self.child.take().expect("running")
     }
 
     /// Waits (at most 30 s) for a line containing `what`.
@@ -52,8 +71,10 @@ impl Talking {
     }
 }
 
-fn daemon(p: &str, camera: &str) -> Child {
-    daemon_bin().args(["--camera", camera, "--iox-prefix", p]).stderr(Stdio::inherit()).spawn().unwrap()
+fn daemon(p: &str, camera: &str) -> Talking {
+    let mut c = daemon_bin();
+    c.args(["--camera", camera, "--iox-prefix", p]);
+    Talking::spawn(c, "gentrackd")
 }
 
 fn bridge(p: &str, camera: &str, ep: &str) -> Talking {
@@ -79,12 +100,18 @@ fn local_tap(p: &str, camera: &str, out: &Path, n: usize, latency: &Path) -> Chi
         .unwrap()
 }
 
-fn replay(p: &str, camera: &str, det: &Path, fps: u32) -> Child {
+/// Replays `det` once `taps` track-list subscribers (taps, bridges, monitors) are there.
+fn replay_for(p: &str, camera: &str, det: &Path, fps: u32, taps: usize) -> Child {
     bin()
-        .args(["replay", "--camera", camera, "--iox-prefix", p, "--fps", &fps.to_string(), "--wait-taps", "2", "--det"])
+        .args(["replay", "--camera", camera, "--iox-prefix", p, "--fps", &fps.to_string()])
+        .args(["--wait-taps", &taps.to_string(), "--det"])
         .arg(det)
         .spawn()
         .unwrap()
+}
+
+fn replay(p: &str, camera: &str, det: &Path, fps: u32) -> Child {
+    replay_for(p, camera, det, fps, 2)
 }
 
 fn sim(d: &Path, n: usize, seed: u64) {
@@ -160,14 +187,40 @@ fn a_remote_tap_receives_every_list_as_the_local_tap_does() {
         t.expect("gentrack_zenoh: connected");
         t
     });
+    // The monitor and the dashboard read the same lists and stats remotely.
+    let monitor_bin = PathBuf::from(env!("CARGO_BIN_EXE_gentrack")).with_file_name("gentrack-monitor");
+    let monitors = monitor_bin.is_file().then(|| {
+        let remote_args = ["--site", "farm", "--zenoh-connect", &ep];
+        let local_args = ["--iox-prefix", &p];
+        [("remote", &remote_args[..]), ("local", &local_args[..])].map(|(side, args)| {
+            let mut c = Command::new(&monitor_bin);
+            c.args(["--camera", "cam0", "--count", &n_s, "--idle-exit", "20", "--summary-every", "1"])
+                .args(args)
+                .arg("--out")
+                .arg(d.join(format!("monitor-{side}.jsonl")));
+            Talking::spawn(c, "monitor")
+        })
+    });
+    if let Some([remote, _]) = &monitors {
+        remote.expect("connected over zenoh");
+    }
+    if monitors.is_none() {
+        eprintln!("skipping the monitor: gentrack-monitor is not built beside gentrack");
+    }
+    let dashboard = bin()
+        .args(["dashboard", "--camera", "cam0", "--site", "farm", "--zenoh-connect", &ep, "--plain", "--duration", "8"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
     // Both remote readers are connected and subscribed before the first list is sent.
     bridge.expect("a remote subscriber is listening");
     std::thread::sleep(Duration::from_millis(500));
     let local = local_tap(&p, "cam0", &d.join("local.txt"), n, &d.join("local.json"));
-    let rp = replay(&p, "cam0", &d.join("det.txt"), 100);
+    let taps = if monitors.is_some() { 3 } else { 2 };
+    let rp = replay_for(&p, "cam0", &d.join("det.txt"), 100, taps);
     assert!(wait(rp, Duration::from_secs(60)).success());
     assert!(wait(local, Duration::from_secs(30)).success());
-    assert!(wait(remote.child, Duration::from_secs(30)).success());
+    assert!(wait(remote.take(), Duration::from_secs(30)).success());
     let local_rows = std::fs::read_to_string(d.join("local.txt")).unwrap();
     assert_eq!(frames(&local_rows).len(), n, "the local tap has every list");
     assert_eq!(
@@ -178,15 +231,40 @@ fn a_remote_tap_receives_every_list_as_the_local_tap_does() {
     let lat = json(&lat_path);
     assert_eq!((lat["count"].as_u64(), lat["missed"].as_u64()), (Some(n as u64), Some(0)), "{lat}");
     if let Some(t) = py {
-        assert!(wait(t.child, Duration::from_secs(30)).success());
+        assert!(wait(t.take(), Duration::from_secs(30)).success());
         assert_eq!(
             std::fs::read_to_string(d.join("python.txt")).unwrap(),
             local_rows,
             "the Python reader's rows differ"
         );
     }
-    stop(bridge.child);
-    stop(daemon);
+    let screen = dashboard.wait_with_output().unwrap();
+    let screen = String::from_utf8_lossy(&screen.stdout);
+    assert!(
+        screen.lines().any(|l| l.starts_with("cam0") && l.split_whitespace().nth(2).is_some_and(|f| f != "0")),
+        "the remote dashboard shows the camera's frames: {screen}"
+    );
+    if let Some(ms) = monitors {
+        for m in ms {
+            assert!(wait(m.take(), Duration::from_secs(30)).success());
+        }
+        // The same events and summaries, but for the wall-clock stamp each side computes.
+        let events = |side: &str| -> Vec<serde_json::Value> {
+            let text = std::fs::read_to_string(d.join(format!("monitor-{side}.jsonl"))).unwrap();
+            text.lines()
+                .map(|l| {
+                    let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                    v.as_object_mut().unwrap().remove("time");
+                    v
+                })
+                .collect()
+        };
+        let (remote, local) = (events("remote"), events("local"));
+        assert!(local.len() > 2, "{local:?}");
+        assert_eq!(remote, local, "the remote monitor differs from the local one");
+    }
+    stop(bridge.take());
+    stop(daemon.take());
 }
 
 /// Resident memory of a process in KiB.
@@ -230,22 +308,22 @@ fn the_bridge_and_its_remote_side_come_and_go() {
     // A remote tap comes, receives, and is killed.
     let r1 = remote_tap("cam0", &ep, &d.join("r1.txt"), &["--idle-exit", "30"]);
     wait_rows(&d.join("r1.txt"), 0);
-    let mut r1 = r1.child;
+    let mut r1 = r1.take();
     r1.kill().unwrap();
     r1.wait().unwrap();
     // Another comes and stops reading for 2 s (SIGSTOP): a stalled subscriber.
     let lat = d.join("r2.json");
     let r2 = remote_tap("cam0", &ep, &d.join("r2.txt"), &["--idle-exit", "6", "--latency", lat.to_str().unwrap()]);
     wait_rows(&d.join("r2.txt"), 0);
-    let before = rss_kib(&b1.child);
-    signal(&r2.child, Signal::STOP);
+    let before = rss_kib(b1.child());
+    signal(r2.child(), Signal::STOP);
     std::thread::sleep(Duration::from_secs(2));
-    let stalled = rss_kib(&b1.child);
-    signal(&r2.child, Signal::CONT);
+    let stalled = rss_kib(b1.child());
+    signal(r2.child(), Signal::CONT);
     assert!(stalled < before + 8 * 1024, "bridge grew from {before} KiB to {stalled} KiB behind a stalled subscriber");
     // The bridge is killed and started again on the same endpoint; the remote tap finds it.
     let got = rows_in(&d.join("r2.txt"));
-    let mut b1 = b1.child;
+    let mut b1 = b1.take();
     b1.kill().unwrap();
     b1.wait().unwrap();
     std::thread::sleep(Duration::from_millis(500));
@@ -253,9 +331,9 @@ fn the_bridge_and_its_remote_side_come_and_go() {
     wait_rows(&d.join("r2.txt"), got);
     assert!(wait(rp, Duration::from_secs(60)).success(), "the daemon tracked every list");
     assert!(wait(local, Duration::from_secs(30)).success());
-    assert!(wait(r2.child, Duration::from_secs(30)).success());
-    stop(b2.child);
-    stop(daemon);
+    assert!(wait(r2.take(), Duration::from_secs(30)).success());
+    stop(b2.take());
+    stop(daemon.take());
     let l = json(&d.join("local.json"));
     assert_eq!((l["count"].as_u64(), l["missed"].as_u64()), (Some(n as u64), Some(0)), "local tap: {l}");
     let local_rows = frames(&std::fs::read_to_string(d.join("local.txt")).unwrap());
@@ -270,4 +348,81 @@ fn the_bridge_and_its_remote_side_come_and_go() {
     assert!(count >= r2_rows.len() as u64 && count < n as u64, "{r}");
     assert!(missed > 0, "the lists lost while the bridge was down are counted: {r}");
     assert!(r2_rows.keys().max() == local_rows.keys().max(), "the remote tap had the last list after the restart");
+}
+
+/// A CA and a certificate for localhost signed by it, as PEM files in `d`: ca.pem,
+/// bridge-cert.pem, bridge-key.pem.
+fn certificates(d: &Path) {
+    use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, KeyPair};
+    let ca_key = KeyPair::generate().unwrap();
+    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
+    ca.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+    ca.distinguished_name.push(DnType::CommonName, "gentrack test farm CA");
+    let ca_cert = ca.self_signed(&ca_key).unwrap();
+    let key = KeyPair::generate().unwrap();
+    let mut p = CertificateParams::new(vec!["localhost".to_string()]).unwrap();
+    p.distinguished_name.push(DnType::CommonName, "localhost");
+    let cert = p.signed_by(&key, &ca_cert, &ca_key).unwrap();
+    std::fs::write(d.join("ca.pem"), ca_cert.pem()).unwrap();
+    std::fs::write(d.join("bridge-cert.pem"), cert.pem()).unwrap();
+    std::fs::write(d.join("bridge-key.pem"), key.serialize_pem()).unwrap();
+}
+
+/// A shipped file of deploy/zenoh with its /etc/gentrack/zenoh/ paths moved to `d` and
+/// `replace` applied, written to `d`.
+fn deployed(d: &Path, name: &str, replace: &[(&str, &str)]) -> PathBuf {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../deploy/zenoh").join(name);
+    let mut text = std::fs::read_to_string(src).unwrap().replace("/etc/gentrack/zenoh/", &format!("{}/", d.display()));
+    for (a, b) in replace {
+        text = text.replace(a, b);
+    }
+    let out = d.join(name);
+    std::fs::write(&out, text).unwrap();
+    out
+}
+
+/// The shipped TLS and user/password configuration, with certificates made here: a consumer
+/// with the right password gets the lists over TLS, one with a wrong password gets nothing.
+#[test]
+fn the_shipped_tls_configuration_carries_lists_to_a_consumer_that_logs_in() {
+    let d = tmpdir("zenoh-tls");
+    let p = prefix("ztls");
+    let n = 120;
+    sim(&d, n, 5);
+    certificates(&d);
+    deployed(&d, "users.txt", &[]);
+    let ep = format!("tls/localhost:{}", free_port());
+    let bridge_conf = deployed(&d, "bridge.json5", &[("tls/192.168.1.10:7447", &ep)]);
+    let good = deployed(&d, "consumer.json5", &[("tls/192.168.1.10:7447", &ep)]);
+    let bad = d.join("bad.json5");
+    std::fs::write(&bad, std::fs::read_to_string(&good).unwrap().replace("change-me-office", "wrong")).unwrap();
+    let daemon = daemon(&p, "cam0");
+    let mut c = bin();
+    c.args(["bridge", "--camera", "cam0", "--site", "farm", "--iox-prefix", &p, "--zenoh-config"]).arg(&bridge_conf);
+    let bridge = Talking::spawn(c, "bridge");
+    bridge.expect("gentrack bridge: cam0 to zenoh keys");
+    let tap = |conf: &Path, out: &str, wait: &str| {
+        let mut c = bin();
+        c.args(["tap", "--camera", "cam0", "--site", "farm", "--idle-exit", "3", "--wait-secs", wait])
+            .arg("--zenoh-config")
+            .arg(conf)
+            .arg("--out")
+            .arg(d.join(out));
+        Talking::spawn(c, "remote tap")
+    };
+    let ok = tap(&good, "good.txt", "30");
+    ok.expect("connected over zenoh");
+    let refused = tap(&bad, "bad.txt", "8");
+    bridge.expect("a remote subscriber is listening");
+    std::thread::sleep(Duration::from_millis(500));
+    let local = local_tap(&p, "cam0", &d.join("local.txt"), n, &d.join("local.json"));
+    assert!(wait(replay(&p, "cam0", &d.join("det.txt"), 100), Duration::from_secs(60)).success());
+    assert!(wait(local, Duration::from_secs(30)).success());
+    assert!(wait(ok.take(), Duration::from_secs(30)).success());
+    assert!(!wait(refused.take(), Duration::from_secs(30)).success(), "a wrong password must receive nothing");
+    stop(bridge.take());
+    stop(daemon.take());
+    let local_rows = std::fs::read_to_string(d.join("local.txt")).unwrap();
+    assert_eq!(std::fs::read_to_string(d.join("good.txt")).unwrap(), local_rows);
+    assert_eq!(std::fs::read_to_string(d.join("bad.txt")).unwrap(), "");
 }

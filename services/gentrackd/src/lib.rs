@@ -281,8 +281,11 @@ struct Housekeeping<'a> {
         [wire::WireDetection],
         wire::DetectionListHeader,
     >,
+    stats: &'a iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, wire::StatsSnapshot, ()>,
     stats_pub: Publisher<Svc, wire::StatsSnapshot, ()>,
     stats_notifier: Notifier<Svc>,
+    /// Stats subscribers when last looked at.
+    stats_subscribers: std::cell::Cell<usize>,
 }
 
 impl Housekeeping<'_> {
@@ -294,6 +297,20 @@ impl Housekeeping<'_> {
             self.run(ingest, books);
             *due = now + self.cfg.stats_interval;
         }
+    }
+
+    /// Hands the latest snapshot (the announcement of the track-list publisher) to a consumer
+    /// that just subscribed, now rather than at the next interval: iceoryx2 delivers history
+    /// when the publisher next looks at its connections, and until then the consumer holds
+    /// the track lists it cannot yet judge (up to a second late). One atomic read when no one
+    /// came.
+    fn greet(&self) {
+        let n = self.stats.dynamic_config().number_of_subscribers();
+        if n > self.stats_subscribers.get() {
+            use iceoryx2::port::update_connections::UpdateConnections as _;
+            let _ = self.stats_pub.update_connections();
+        }
+        self.stats_subscribers.set(n);
     }
 
     fn run(&self, ingest: &mut ingest::Ingest<'_>, books: &Mutex<Books>) {
@@ -371,6 +388,8 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         cfg,
         node: &node,
         detections: &svc.detections,
+        stats: &svc.stats,
+        stats_subscribers: std::cell::Cell::new(0),
         stats_pub: svc.stats.publisher_builder().create().map_err(|e| squatted(&svc, "stats", "publisher", e))?,
         stats_notifier: svc.stats_event.notifier_builder().create().context("stats notifier")?,
     };
@@ -439,6 +458,7 @@ fn serve_inline(
     let mut more = false;
     loop {
         let stop = shutdown.load(Ordering::Relaxed);
+        house.greet();
         // Track every list whose frame is here, or whose wait is over.
         while let Some(t) = stage.next_ready(stop, books) {
             publish.send(t, books);
@@ -539,6 +559,7 @@ fn serve_pipelined<'a>(
         let mut more = false;
         let r = loop {
             house.run_if_due(&mut house_due, &mut ingest, books);
+            house.greet();
             let now = Instant::now();
             if shutdown.load(Ordering::Relaxed) {
                 break Ok(());

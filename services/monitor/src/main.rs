@@ -204,7 +204,12 @@ fn follow_remote(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
         signal_hook::flag::register(s, stop.clone())?;
     }
     let mut u = Until { count: 0, last: Instant::now() };
+    let mut said = false;
     while !stop.load(Ordering::Relaxed) && !u.done(a, f) {
+        if !said && feed.connected() {
+            said = true;
+            eprintln!("gentrack-monitor: connected over zenoh");
+        }
         feed.receive(Duration::from_millis(100), &mut |r| {
             if !u.done(a, f) {
                 let at = std::time::UNIX_EPOCH + Duration::from_nanos(r.capture_realtime_ns);

@@ -63,8 +63,8 @@ fn json_list(v: &[String]) -> String {
 }
 
 /// Opens a peer session: the configuration file if given, then the endpoints of the flags.
-/// Without a file multicast scouting is off, so a session meets only the endpoints it is
-/// told of. Connecting never blocks: an absent endpoint is retried in the background (from
+/// Without a file multicast scouting is off and nothing listens but `listen`, so a session
+/// meets only the endpoints it is told of. Connecting never blocks: an absent endpoint is retried in the background (from
 /// 250 ms up to every 2 s), so either side may start first and a restarted one is found again.
 pub fn open_session(e: &Endpoints) -> Result<zenoh::Session, WireError> {
     let mut c = match &e.config {
@@ -76,7 +76,9 @@ pub fn open_session(e: &Endpoints) -> Result<zenoh::Session, WireError> {
         }
     };
     let set = |c: &mut zenoh::Config, k: &str, v: String| c.insert_json5(k, &v).map_err(zerr(format!("{k} = {v}")));
-    if !e.listen.is_empty() {
+    // Zenoh's own default for a peer is to listen on every interface: without a file, a
+    // session listens only where it is told to.
+    if !e.listen.is_empty() || e.config.is_none() {
         set(&mut c, "listen/endpoints", json_list(&e.listen))?;
     }
     if !e.connect.is_empty() {
