@@ -426,3 +426,35 @@ fn the_shipped_tls_configuration_carries_lists_to_a_consumer_that_logs_in() {
     assert_eq!(std::fs::read_to_string(d.join("good.txt")).unwrap(), local_rows);
     assert_eq!(std::fs::read_to_string(d.join("bad.txt")).unwrap(), "");
 }
+
+/// A message of an encoding this build does not know (a newer bridge, say) is refused with an
+/// error that names both versions, and the remote tap exits non-zero instead of writing rows.
+#[test]
+fn a_remote_tap_refuses_another_encoding_version() {
+    use zenoh::Wait as _;
+    let d = tmpdir("zenoh-version");
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let e = gentrack_wire::zenoh_link::Endpoints { listen: vec![ep.clone()], ..Default::default() };
+    let session = gentrack_wire::zenoh_link::open_session(&e).unwrap();
+    let key = gentrack_wire::zenoh_link::key("farm", "cam0", "tracks");
+    let list = gentrack_wire::peer::TrackList { header: Default::default(), tracks: vec![Default::default()] };
+    let mut msg = gentrack_wire::remote::encode_list("cam0", 1, 0, &list, 0);
+    msg[4..6].copy_from_slice(&2u16.to_le_bytes());
+    let tap = remote_tap("cam0", &ep, &d.join("rows.txt"), &["--idle-exit", "1", "--wait-secs", "4"]);
+    tap.expect("connected over zenoh");
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(3) {
+        session.put(&key, msg.clone()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let mut said = String::new();
+    while let Ok(l) = tap.lines.recv_timeout(Duration::from_secs(10)) {
+        said.push_str(&l);
+        said.push('\n');
+    }
+    let status = wait(tap.take(), Duration::from_secs(10));
+    assert!(!status.success(), "{said}");
+    assert!(said.contains("encoding version 2, but this consumer reads version 1 only"), "{said}");
+    assert!(said.contains("refused"), "{said}");
+    assert_eq!(std::fs::read_to_string(d.join("rows.txt")).unwrap(), "");
+}
