@@ -386,23 +386,23 @@ pub fn tap(a: TapArgs) -> Result<()> {
 fn tap_local(a: &TapArgs, rows: &mut Rows) -> Result<(u64, u64, String)> {
     let (node, prefix) = node(a.iox_prefix.as_deref())?;
     let svc = wire::Services::open(&node, &a.camera)?;
-    let mut feed = wire::peer::TrackFeed::new(&svc)?;
-    let (listener, stats_listener) = wire::peer::listeners(&svc)?;
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
-    let guard = waitset.attach_notification(&listener)?;
-    let stats_guard = waitset.attach_notification(&stats_listener)?;
-    loop {
-        let stop_signal = wire::wait_and_drain(
-            &waitset,
-            &[(&listener, &guard), (&stats_listener, &stats_guard)],
-            Duration::from_millis(50),
-        )?;
-        feed.receive(&mut |l| rows.take(l, wire::monotonic_ns().saturating_sub(l.header.capture_ns)))?;
-        if rows.stop(a)? || stop_signal {
-            break;
+    let mut failed = None;
+    let c = wire::peer::follow(&svc, Duration::from_millis(50), &mut |seen| match seen {
+        wire::peer::Seen::List(l) => {
+            rows.take(l, wire::monotonic_ns().saturating_sub(l.header.capture_ns));
+            true
         }
+        wire::peer::Seen::Woke(_) => match rows.stop(a) {
+            Ok(stop) => !stop,
+            Err(e) => {
+                failed = Some(e);
+                false
+            }
+        },
+    })?;
+    if let Some(e) = failed {
+        return Err(e);
     }
-    let c = feed.counts();
     Ok((c.missed, c.foreign + c.unjudged + c.bad_length, format!("prefix {prefix}")))
 }
 

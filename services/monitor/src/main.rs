@@ -159,31 +159,19 @@ fn follow_local(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svc = wire::Services::open(&node, &a.camera)?;
-    // Track lists of gentrackd's own publisher only (a forger's are dropped and counted).
-    let mut feed = wire::peer::TrackFeed::new(&svc)?;
-    let (listener, stats_listener) = wire::peer::listeners(&svc)?;
-    let waitset = WaitSetBuilder::new().create::<ipc::Service>()?;
-    let guard = waitset.attach_notification(&listener)?;
-    let stats_guard = waitset.attach_notification(&stats_listener)?;
     let mut u = Until { count: 0, last: Instant::now() };
-    loop {
-        let stop_signal = wire::wait_and_drain(
-            &waitset,
-            &[(&listener, &guard), (&stats_listener, &stats_guard)],
-            Duration::from_millis(100),
-        )?;
-        feed.receive(&mut |l| {
+    // Track lists of gentrackd's own publisher only (a forger's are dropped and counted).
+    let c = wire::peer::follow(&svc, Duration::from_millis(100), &mut |seen| match seen {
+        wire::peer::Seen::List(l) => {
             if !u.done(a, f) {
                 f.list(l, wall_clock(l.header.capture_ns));
                 u.count += 1;
                 u.last = Instant::now();
             }
-        })?;
-        if stop_signal || u.done(a, f) {
-            break;
+            true
         }
-    }
-    let c = feed.counts();
+        wire::peer::Seen::Woke(_) => !u.done(a, f),
+    })?;
     Ok((u.count, c.foreign + c.unjudged + c.bad_length))
 }
 

@@ -193,3 +193,37 @@ impl<'a, S: Service> TrackFeed<'a, S> {
         1
     }
 }
+
+/// What [`follow`] hands its consumer.
+pub enum Seen<'l> {
+    /// The next authentic list, in order.
+    List(&'l TrackList),
+    /// A wake-up is over (lists, a stats snapshot, or the tick passed): return false to stop.
+    Woke(&'l FeedCounts),
+}
+
+/// A consumer's whole loop on this host: subscribes to `svc`'s track lists and stats, sleeps
+/// on a WaitSet (at most `tick`), and hands every authentic list to `f`, then one
+/// [`Seen::Woke`]; it ends when `f` returns false there, or on SIGINT or SIGTERM. Returns
+/// the feed's counters. The place a new consumer starts from.
+pub fn follow(
+    svc: &Services<ipc::Service>,
+    tick: Duration,
+    f: &mut dyn FnMut(Seen<'_>) -> bool,
+) -> Result<FeedCounts, WireError> {
+    let mut feed = TrackFeed::new(svc)?;
+    let (listener, stats_listener) = listeners(svc)?;
+    let waitset = WaitSetBuilder::new().create::<ipc::Service>().map_err(|e| WireError::WaitSet(e.to_string()))?;
+    let ws = |e: iceoryx2::waitset::WaitSetAttachmentError| WireError::WaitSet(e.to_string());
+    let guard = waitset.attach_notification(&listener).map_err(ws)?;
+    let stats_guard = waitset.attach_notification(&stats_listener).map_err(ws)?;
+    loop {
+        let signal = crate::wait_and_drain(&waitset, &[(&listener, &guard), (&stats_listener, &stats_guard)], tick)?;
+        feed.receive(&mut |l| {
+            f(Seen::List(l));
+        })?;
+        if !f(Seen::Woke(&feed.counts())) || signal {
+            return Ok(feed.counts());
+        }
+    }
+}
