@@ -174,7 +174,7 @@ pub struct PlotArgs {
     /// HdrHistogram interval log written by gentrackd --histogram-log.
     #[arg(long)]
     hlog: PathBuf,
-    /// SVG file to write.
+    /// File to write: SVG, or PNG when its name ends in .png (the same picture, rasterised).
     #[arg(long)]
     out: PathBuf,
 }
@@ -280,7 +280,36 @@ pub fn plot_svg(stages: &BTreeMap<String, hdrhistogram::Histogram<u64>>, title: 
 pub fn plot(a: PlotArgs) -> Result<()> {
     let stages = read_hlog(&a.hlog)?;
     let title = format!("gentrackd latency by stage: {}", a.hlog.display());
-    std::fs::write(&a.out, plot_svg(&stages, &title)?).with_context(|| format!("{}: cannot write", a.out.display()))
+    let svg = plot_svg(&stages, &title)?;
+    let png = a.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    let bytes = if png { svg_to_png(&svg)? } else { svg.into_bytes() };
+    std::fs::write(&a.out, bytes).with_context(|| format!("{}: cannot write", a.out.display()))
+}
+
+/// Rasterises an SVG with resvg, text in the system's fonts (DejaVu on Debian).
+pub fn svg_to_png(svg: &str) -> Result<Vec<u8>> {
+    use resvg::{tiny_skia, usvg};
+    // fontdb calls sans-serif "Arial"; use whichever sans face the system has (DejaVu Sans
+    // on Debian).
+    let fonts = usvg::FontdbResolver::new(|| {
+        let mut db = usvg::fontdb::Database::new();
+        db.load_system_fonts();
+        let sans = db
+            .faces()
+            .flat_map(|f| f.families.iter().map(|(n, _)| n.clone()))
+            .find(|n| n.contains("Sans") && !n.contains("Mono") && !n.contains("Serif") && !n.contains("Condensed"));
+        if let Some(name) = sans {
+            db.set_sans_serif_family(name);
+        }
+        db
+    });
+    let resolvers = usvg::Resolvers { font: &fonts, ..Default::default() };
+    let tree = usvg::Tree::from_str(svg, &usvg::Options::default(), &resolvers).map_err(|e| anyhow!("plot: {e}"))?;
+    let size = tree.size().to_int_size();
+    let mut pixmap =
+        tiny_skia::Pixmap::new(size.width(), size.height()).ok_or_else(|| anyhow!("plot: empty picture"))?;
+    resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(|e| anyhow!("plot: encoding PNG: {e}"))
 }
 
 #[cfg(test)]
@@ -315,6 +344,12 @@ mod tests {
             svg.contains("latency (ms)") && svg.contains("step: p50 0.05") && svg.contains("(1000 samples)"),
             "{svg}"
         );
+        // The PNG is the same picture: white, with the stages' coloured lines and dark text.
+        let png = image::load_from_memory(&svg_to_png(&svg).unwrap()).unwrap().to_rgb8();
+        assert_eq!(png.dimensions(), (900, 480));
+        let coloured = png.pixels().filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 80).count();
+        let dark = png.pixels().filter(|p| p.0.iter().all(|&c| c < 80)).count();
+        assert!(coloured > 500 && dark > 500, "coloured {coloured}, dark {dark}");
         std::fs::write(&p, log_of(&[("e2e", &[])])).unwrap();
         assert!(read_hlog(&p).unwrap_err().to_string().contains("no latency samples"));
         std::fs::write(&p, "not a log\n").unwrap();

@@ -40,7 +40,7 @@ enum Cmd {
     Stats(ipc::StatsArgs),
     /// Live latency view of cameras (and a Prometheus endpoint on loopback).
     Dashboard(dash::DashArgs),
-    /// Plot the daemon's HdrHistogram log as an SVG latency distribution.
+    /// Plot the daemon's HdrHistogram log as a latency distribution (SVG or PNG).
     Plot(dash::PlotArgs),
     /// Serve a live page per camera: the frame with every track's box, id and trail, the herd,
     /// alerts, latency and frame rate.
