@@ -98,32 +98,45 @@ impl Default for Settings {
     }
 }
 
+/// What is wrong with monitor settings: each variant names the field or zone.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    #[error("{field} must be a finite value > 0")]
+    NotPositive { field: &'static str },
+    #[error("{field} must be a finite value >= 0")]
+    Negative { field: &'static str },
+    #[error("zone '{zone}': a polygon needs at least 3 points")]
+    TooFewPoints { zone: String },
+    #[error("zone '{zone}': coordinates must be finite")]
+    NonFinite { zone: String },
+}
+
 impl Settings {
     /// Checks values; the error names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), SettingsError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        for (name, v) in [
+        for (field, v) in [
             ("max_lying_minutes", self.max_lying_minutes),
             ("max_hours_without_feeding", self.max_hours_without_feeding),
             ("gone_after_s", self.gone_after_s),
             ("present_s", self.present_s),
         ] {
             if !positive(v) {
-                return Err(format!("{name} must be a finite value > 0"));
+                return Err(SettingsError::NotPositive { field });
             }
         }
         if !(self.zone_dwell_s.is_finite() && self.zone_dwell_s >= 0.0) {
-            return Err("zone_dwell_s must be a finite value >= 0".into());
+            return Err(SettingsError::Negative { field: "zone_dwell_s" });
         }
         if self.pixels_per_metre.is_some_and(|v| !positive(v)) {
-            return Err("pixels_per_metre must be a finite value > 0".into());
+            return Err(SettingsError::NotPositive { field: "pixels_per_metre" });
         }
         for z in &self.zones {
             if z.polygon.len() < 3 {
-                return Err(format!("zone '{}': a polygon needs at least 3 points", z.name));
+                return Err(SettingsError::TooFewPoints { zone: z.name.clone() });
             }
             if z.polygon.iter().flatten().any(|v| !v.is_finite()) {
-                return Err(format!("zone '{}': coordinates must be finite", z.name));
+                return Err(SettingsError::NonFinite { zone: z.name.clone() });
             }
         }
         Ok(())
@@ -240,7 +253,7 @@ pub struct Monitor {
 
 impl Monitor {
     /// A monitor with validated settings.
-    pub fn new(settings: Settings) -> Result<Self, String> {
+    pub fn new(settings: Settings) -> Result<Self, SettingsError> {
         settings.validate()?;
         Ok(Monitor { settings, animals: BTreeMap::new(), last_t: None, zone_entered: BTreeMap::new() })
     }
@@ -522,7 +535,7 @@ mod tests {
     fn bad_settings_are_refused() {
         let mut s = settings();
         s.zones[0].polygon.truncate(2);
-        assert!(Monitor::new(s).unwrap_err().contains("at least 3"));
+        assert!(Monitor::new(s).unwrap_err().to_string().contains("at least 3"));
         let s = Settings { max_lying_minutes: 0.0, ..settings() };
         assert!(Monitor::new(s).is_err());
     }
