@@ -12,7 +12,7 @@ mod sim;
 mod track;
 mod web;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -47,6 +47,22 @@ enum Cmd {
     Web(web::WebArgs),
     /// Generate a synthetic sequence with ground truth and noisy detections.
     Sim(sim::Args),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell) on stdout.
+    Completions { shell: clap_complete::Shell },
+    /// Write man pages (gentrack.1 and one per subcommand) into a folder.
+    Man {
+        #[arg(long)]
+        out: std::path::PathBuf,
+    },
+}
+
+/// gentrack.1 and gentrack-SUBCOMMAND.1 in `out`.
+fn man(out: &std::path::Path) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    clap_mangen::generate_to(Cli::command(), out)
+        .with_context(|| format!("{}: cannot write man pages", out.display()))?;
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -69,6 +85,11 @@ fn main() -> ExitCode {
         Cmd::Dashboard(a) => dash::dashboard(a),
         Cmd::Plot(a) => dash::plot(a),
         Cmd::Web(a) => web::web(a),
+        Cmd::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "gentrack", &mut std::io::stdout());
+            Ok(())
+        }
+        Cmd::Man { out } => man(&out),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -167,3 +167,18 @@ fn demo_runs_the_whole_service_on_the_embedded_default() {
     assert!(std::fs::read_to_string(d.join("monitor.jsonl")).unwrap().contains("herd_summary"));
     assert!(!std::fs::read_to_string(d.join("tracks.txt")).unwrap().is_empty());
 }
+
+#[test]
+fn completions_and_man_pages_cover_every_subcommand() {
+    let bash = ok(bin().args(["completions", "bash"]).output().unwrap());
+    for sub in ["bridge", "tap", "web", "demo", "--zenoh-connect"] {
+        assert!(bash.contains(sub), "bash completion lacks {sub}");
+    }
+    assert!(ok(bin().args(["completions", "zsh"]).output().unwrap()).contains("#compdef gentrack"));
+    let d = tmpdir("man");
+    ok(bin().arg("man").arg("--out").arg(&d).output().unwrap());
+    let page = std::fs::read_to_string(d.join("gentrack-bridge.1")).unwrap();
+    assert!(page.starts_with(".ie") || page.contains(".TH"), "{page}");
+    assert!(page.contains("zenoh\\-listen"), "{page}");
+    assert!(d.join("gentrack.1").is_file() && d.join("gentrack-tap.1").is_file());
+}
