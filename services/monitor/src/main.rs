@@ -79,14 +79,13 @@ fn run(a: Args) -> Result<()> {
         None => Box::new(std::io::stdout()),
     };
     let mut f = Follow { monitor, out, every: a.summary_every, next_summary: None, t_last: 0.0, failed: None };
-    let (count, dropped) = if remote(&a) { follow_remote(&a, &mut f)? } else { follow_local(&a, &mut f)? };
+    let dropped = if remote(&a) { follow_remote(&a, &mut f)? } else { follow_local(&a, &mut f)? };
     if let Some(e) = f.failed.take() {
         return Err(e);
     }
     if dropped > 0 {
         eprintln!("gentrack-monitor: {dropped} track lists not from gentrackd were dropped");
     }
-    let _ = count;
     let mut v = serde_json::to_value(f.monitor.summary(f.t_last))?;
     v["event"] = "herd_summary".into();
     writeln!(f.out, "{v}")?;
@@ -154,8 +153,8 @@ impl Until {
     }
 }
 
-/// Lists from this host's shared memory: (lists, dropped).
-fn follow_local(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
+/// Lists from this host's shared memory; returns the lists dropped as not gentrackd's.
+fn follow_local(a: &Args, f: &mut Follow) -> Result<u64> {
     let prefix = wire::prefix_from(a.iox_prefix.as_deref());
     let node = wire::create_node::<ipc::Service>(&prefix)?;
     let svc = wire::Services::open(&node, &a.camera)?;
@@ -172,11 +171,11 @@ fn follow_local(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
         }
         wire::peer::Seen::Woke(_) => !u.done(a, f),
     })?;
-    Ok((u.count, c.foreign + c.unjudged + c.bad_length))
+    Ok(c.foreign + c.unjudged + c.bad_length)
 }
 
-/// Lists from a bridge over Zenoh: (lists, dropped).
-fn follow_remote(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
+/// Lists from a bridge over Zenoh; returns the messages refused.
+fn follow_remote(a: &Args, f: &mut Follow) -> Result<u64> {
     let site = wire::zenoh_link::site_from(a.site.as_deref())?;
     let e = wire::zenoh_link::Endpoints {
         listen: a.zenoh_listen.clone(),
@@ -207,7 +206,7 @@ fn follow_remote(a: &Args, f: &mut Follow) -> Result<(u64, u64)> {
             }
         });
     }
-    Ok((u.count, feed.counts().refused))
+    Ok(feed.counts().refused)
 }
 
 /// A monotonic capture stamp as wall-clock time (RFC 3339, UTC), so a farmer's log reads in

@@ -241,6 +241,26 @@ fn rejections(r: &RejectionCounts) -> [u64; 14] {
     ]
 }
 
+/// The inverse of [`rejections`], in the same order.
+fn set_rejections(q: &mut RejectionCounts, v: [u64; 14]) {
+    [
+        q.non_finite,
+        q.bad_size,
+        q.bad_score,
+        q.out_of_image,
+        q.too_many,
+        q.duplicate_frame,
+        q.stream_restart,
+        q.frame_gap,
+        q.bad_frame,
+        q.unknown_pixel_format,
+        q.bad_length,
+        q.foreign_detector,
+        q.queue_overflow,
+        q.unfinished,
+    ] = v;
+}
+
 /// The envelope of any message, and the reader positioned after it.
 fn envelope(b: &[u8]) -> Result<(Envelope, In<'_>), DecodeError> {
     if b.len() >= 4 && b[..4] != MAGIC {
@@ -338,23 +358,7 @@ pub fn decode_stats(b: &[u8]) -> Result<RemoteStats, DecodeError> {
     };
     let mut rej = [0u64; 14];
     rej.iter_mut().for_each(|v| *v = r.u64());
-    let q = &mut s.rejections;
-    [
-        q.non_finite,
-        q.bad_size,
-        q.bad_score,
-        q.out_of_image,
-        q.too_many,
-        q.duplicate_frame,
-        q.stream_restart,
-        q.frame_gap,
-        q.bad_frame,
-        q.unknown_pixel_format,
-        q.bad_length,
-        q.foreign_detector,
-        q.queue_overflow,
-        q.unfinished,
-    ] = rej;
+    set_rejections(&mut s.rejections, rej);
     s.dead_nodes_cleaned = r.u64();
     s.received = r.u64();
     s.last_frame_id = r.u64();
