@@ -155,6 +155,11 @@ pub struct HogLayout {
 }
 
 impl HogLayout {
+    /// The tracker's descriptor: 4 x 8 cells (a standing person or a cow seen from the side is
+    /// taller than wide in the image), 9 unsigned orientation bins, 2 gradient samples per cell
+    /// side (half the cost of 3 and as good on the rendered sims).
+    pub const DEFAULT: HogLayout = HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 2 };
+
     /// Length of a feature vector.
     pub fn len(&self) -> usize {
         self.cells_x * self.cells_y * self.bins

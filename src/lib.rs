@@ -38,7 +38,7 @@ pub mod tracker;
 
 pub use appearance::{ImageView, PixelFormat};
 pub use geometry::{Bbox, State};
-pub use params::{ParamError, Params, ParticleInit, Resample, Variant};
+pub use params::{ParamError, Params, Variant};
 pub use trace::{Trace, TrackTrace};
 pub use track::TrackState;
 pub use tracker::{

@@ -16,14 +16,15 @@ pub fn clamp(v: &State, max: &State) -> State {
 }
 
 /// One particle of eq. 27: V = V' + eps_V U_V, X = X' + lambda_V V + lambda_X eps_X U_X, with U_X,
-/// U_V uniform within their bounds and V clamped to V^max.
+/// U_V uniform within their bounds and V clamped to V^max (eps_V, eps_X and lambda_X are in the
+/// bounds, see `params::Motion`).
 pub fn sample(x: &State, v: &State, p: &Params, rng: &mut Stream) -> (State, State) {
     let scale = axis_scale(&Bbox::from_state(x));
-    let vmax = scale * p.v_max;
-    let uv = State::from_fn(|i, _| rng.symmetric() * scale[i] * p.uv_max);
-    let ux = State::from_fn(|i, _| rng.symmetric() * scale[i] * p.ux_max);
-    let nv = clamp(&(v + uv * p.eps_v), &vmax);
-    let mut nx = x + nv * p.lambda_v + ux * (p.lambda_x * p.eps_x);
+    let vmax = scale * p.motion.v_max;
+    let uv = State::from_fn(|i, _| rng.symmetric() * scale[i] * p.motion.uv_max);
+    let ux = State::from_fn(|i, _| rng.symmetric() * scale[i] * p.motion.ux_max);
+    let nv = clamp(&(v + uv), &vmax);
+    let mut nx = x + nv * p.motion.lambda_v + ux;
     nx[2] = nx[2].max(1.0);
     nx[3] = nx[3].max(1.0);
     (nx, nv)
@@ -31,7 +32,7 @@ pub fn sample(x: &State, v: &State, p: &Params, rng: &mut Stream) -> (State, Sta
 
 /// The deterministic part of eq. 27: where the target is expected without noise.
 pub fn predict(x: &State, v: &State, p: &Params) -> State {
-    let mut nx = x + v * p.lambda_v;
+    let mut nx = x + v * p.motion.lambda_v;
     nx[2] = nx[2].max(1.0);
     nx[3] = nx[3].max(1.0);
     nx
@@ -49,10 +50,10 @@ mod tests {
         let mut r = Stream::keyed(1, 1, 1, 1);
         for _ in 0..500 {
             let (nx, nv) = sample(&x, &v, &p, &mut r);
-            assert!((nv[0] - 2.0).abs() <= 40.0 * p.uv_max + 1e-9);
+            assert!((nv[0] - 2.0).abs() <= 40.0 * p.motion.uv_max + 1e-9);
             let pred = x[0] + nv[0];
-            assert!((nx[0] - pred).abs() <= 40.0 * p.ux_max + 1e-9);
-            assert!(nv[1].abs() <= 80.0 * p.v_max + 1e-9);
+            assert!((nx[0] - pred).abs() <= 40.0 * p.motion.ux_max + 1e-9);
+            assert!(nv[1].abs() <= 80.0 * p.motion.v_max + 1e-9);
         }
     }
 }

@@ -4,7 +4,7 @@ use crate::appearance::{cosine, hog_patch, patch_step, HogLayout, ImageView, Pat
 use crate::fitness::{self, Neighbour};
 use crate::geometry::{Bbox, State};
 use crate::motion::axis_scale;
-use crate::params::{Params, Resample};
+use crate::params::Params;
 use crate::rng::Stream;
 
 /// What a target's swarm is compared against.
@@ -79,7 +79,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
         (Some(img), Some(t)) => Some((img, t)),
         _ => None,
     };
-    let lambda_s = if appearance.is_some() { p.lambda_s } else { 0.0 };
+    let lambda_s = if appearance.is_some() { p.fitness.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = init.len();
     // One allocation for the whole swarm's state; HoG buffers only when appearance is used.
@@ -98,7 +98,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
     let mut feats: Vec<[Vec<f32>; 2]> =
         if appearance.is_some() { (0..n).map(|_| [Vec::new(), Vec::new()]).collect() } else { Vec::new() };
     let mut g = 0usize;
-    let step_max = axis_scale(&ref_box) * p.pso_step_max;
+    let step_max = axis_scale(&ref_box) * p.pso.step_max;
     let ref_diag = ref_box.diagonal();
     // One luma patch covers every box the swarm can reach: the initial particles, grown by
     // the largest total PSO travel and the gradient reach.
@@ -106,8 +106,8 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
         let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for s in init {
             let b = Bbox::from_state(s);
-            let grow_w = b.w * (0.55 + p.pso_step_max * p.pso_iterations as f64);
-            let grow_h = b.h * (0.55 + p.pso_step_max * p.pso_iterations as f64);
+            let grow_w = b.w * (0.55 + p.pso.step_max * p.pso.iterations as f64);
+            let grow_h = b.h * (0.55 + p.pso.step_max * p.pso.iterations as f64);
             lo_x = lo_x.min(b.u - grow_w);
             hi_x = hi_x.max(b.u + grow_w);
             lo_y = lo_y.min(b.v - grow_h);
@@ -138,14 +138,14 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
         let fp = fitness::combined(lambda_s, fs_p, fitness::motion_from(b.state_distance(&pb), diag + prev_diag));
         let fi = if si > 0.0 {
             let v = q.x - ctx.previous;
-            fitness::social(&q.x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.xi_p)
+            fitness::social(&q.x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.fitness.xi_p)
         } else {
             0.0
         };
         FitnessTerms { total: sh * fh + sp * fp + si * fi, history: fh, exploration: fp, social: fi, appearance: fs_h }
     };
 
-    for it in 0..=p.pso_iterations {
+    for it in 0..=p.pso.iterations {
         for s in 0..n {
             let e = evaluate(&mut sw[s], feats.get_mut(s), it == 0);
             let q = &mut sw[s];
@@ -158,7 +158,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
                 g = s;
             }
         }
-        if it == p.pso_iterations {
+        if it == p.pso.iterations {
             break;
         }
         let best = sw[g].pbest;
@@ -170,7 +170,9 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
             for j in 0..4 {
                 let rp = rng.uniform();
                 let rg = rng.uniform();
-                q.vel[j] = p.eta * q.vel[j] + rp * p.phi_p * (q.pbest[j] - q.x[j]) + rg * p.phi_g * (best[j] - q.x[j]);
+                q.vel[j] = p.pso.eta * q.vel[j]
+                    + rp * p.pso.phi_p * (q.pbest[j] - q.x[j])
+                    + rg * p.pso.phi_g * (best[j] - q.x[j]);
                 q.x[j] += q.vel[j].clamp(-step_max[j], step_max[j]);
             }
             q.x[2] = q.x[2].max(1.0);
@@ -181,11 +183,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
     let gbest = sw[g].pbest;
     let mut particles = Vec::with_capacity(n);
     for (s, q) in sw.iter().enumerate() {
-        if q.pbest_f >= p.sigma_0 || s == g {
-            particles.push(q.pbest);
-        } else if p.resample == Resample::Global {
-            particles.push(gbest);
-        }
+        particles.push(if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest });
     }
     let gbest_terms = sw[g].pbest_terms;
     SwarmResult { particles, gbest, gbest_fh: gbest_terms.history, with_appearance: appearance.is_some(), gbest_terms }

@@ -34,7 +34,7 @@ pub struct Track {
     pub hits: u32,
     /// Frames since the last match.
     pub misses: u32,
-    /// Matches in a row that were boxes of a group (see `Params::group_gate`); kept while
+    /// Matches in a row that were boxes of a group (see `params::Group::gate`); kept while
     /// the track misses, reset by a match of its own.
     pub group_run: u32,
     /// State after the last step.
@@ -51,11 +51,9 @@ pub struct Track {
     pub steps: u64,
     /// HoG template from the last match with a frame.
     pub template: Option<Vec<f32>>,
-    /// Particles kept for `ParticleInit::FromParticles`.
-    pub particles: Vec<State>,
     /// True when the last weak update passed the recovery threshold rho_re.
     pub recovered: bool,
-    /// Running mean of the motion cost at this track's matches (see `Params::gate_adapt`).
+    /// Running mean of the motion cost at this track's matches (see `params::Output::innovation`).
     pub innovation: f64,
 }
 
@@ -83,7 +81,6 @@ impl Track {
             history: std::collections::VecDeque::from([(0, x)]),
             steps: 0,
             template: None,
-            particles: Vec::new(),
             recovered: false,
             innovation: 0.0,
         }
@@ -95,14 +92,13 @@ impl Track {
     }
 
     /// The gate towards a detection ahead of the track along its velocity: wider after
-    /// matches to group boxes (`Params::group_gate`).
+    /// matches to group boxes (`params::Group::gate`).
     pub fn gate_ahead(&self, p: &Params) -> f64 {
-        self.gate_for(p, p.group_gate * self.group_run as f64)
+        self.gate_for(p, p.group.gate * self.group_run as f64)
     }
 
     fn gate_for(&self, p: &Params, extra_misses: f64) -> f64 {
-        let base = p.motion_gate.max(p.gate_adapt * self.innovation);
-        (base * (1.0 + p.gate_growth * (self.misses as f64 + extra_misses))).min(1.0)
+        (p.gate.motion * (1.0 + p.gate.growth * (self.misses as f64 + extra_misses))).min(1.0)
     }
 
     /// Folds the motion cost of a match into the running innovation mean.
@@ -115,17 +111,14 @@ impl Track {
     }
 
     /// Moves everything the track remembers in image coordinates into the next frame's image
-    /// (see the `camera` module): its state, velocity, last detection, match history and
-    /// particles, so that its measured velocity stays its own motion, not the camera's.
+    /// (see the `camera` module): its state, velocity, last detection and match history, so
+    /// that its measured velocity stays its own motion, not the camera's.
     pub fn warp(&mut self, w: &crate::camera::Warp) {
         self.x = w.state(&self.x);
         self.v = w.velocity(&self.v);
         self.last_det = w.state(&self.last_det);
         for h in self.history.iter_mut() {
             h.1 = w.state(&h.1);
-        }
-        for q in self.particles.iter_mut() {
-            *q = w.state(q);
         }
     }
 
@@ -134,25 +127,21 @@ impl Track {
         Bbox::from_state(&self.x)
     }
 
-    /// A match (eq. 22): the state becomes the detection; penalty and age reset. The measured velocity is the displacement since the last match per frame,
-    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped. A box of a
-    /// group (`in_group`, see `Params::group_containment`) moves the track but leaves its
-    /// velocity and the matches it is measured from as they were: the group's box moves as a
-    /// mix of its members, not as this one.
-    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, in_group: bool, p: &Params) {
+    /// A match (eq. 22): the state becomes the detection; penalty and age reset. The measured
+    /// velocity is the displacement per frame from the oldest match within `velocity.window`,
+    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
+    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
         let d = det.state();
-        if !in_group {
-            while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity_window as u64 {
-                self.history.pop_front();
-            }
-            let (t0, d0) = self.history[0];
-            let mut measured = (d - d0) / ((self.steps - t0).max(1) as f64);
-            measured[2] *= p.size_velocity;
-            measured[3] *= p.size_velocity;
-            let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
-            self.v = clamp(&v, &(axis_scale(det) * p.v_max));
-            self.history.push_back((self.steps, d));
+        while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity.window as u64 {
+            self.history.pop_front();
         }
+        let (t0, d0) = self.history[0];
+        let mut measured = (d - d0) / ((self.steps - t0).max(1) as f64);
+        measured[2] *= p.velocity.size_share;
+        measured[3] *= p.velocity.size_share;
+        let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
+        self.v = clamp(&v, &(axis_scale(det) * p.motion.v_max));
+        self.history.push_back((self.steps, d));
         self.x = d;
         self.last_det = d;
         self.pen = 0.0;
@@ -169,7 +158,7 @@ impl Track {
     /// rho_max / partial_max and age by one.
     pub fn weak_simple(&mut self, p: &Params) {
         self.x = predict(&self.x, &self.v, p);
-        self.pen = (self.pen + 1.0 / p.max_age as f64).min(1.0);
+        self.pen = (self.pen + 1.0 / p.weak.max_age as f64).min(1.0);
         self.age += 1;
         self.misses += 1;
         self.state = TrackState::Weak;
@@ -178,7 +167,7 @@ impl Track {
 
     /// Strengthen's and Super's weak update (eqs. 24, 25): the state moves towards the swarm's
     /// global best, trusted by its history fitness: X^w = X_pred + k f_g^h (X_g - X_pred), where
-    /// X_pred is the motion model's mean and k is `Params::follow_best` (1 in the paper, 0 by
+    /// X_pred is the motion model's mean and k is `weak.follow_best` (1 in the paper, 0 by
     /// default: the state stays on the mean). Penalty and age move by sign(rho_re - f_g^h),
     /// with Delta_pen = rho_max (2 - f_g^h) / partial_max. The state moves only when the best
     /// passes rho_re, that is when appearance vouches for the target. The best is the maximum
@@ -188,20 +177,20 @@ impl Track {
     /// frame or no template) the fitness says nothing about the target at all, and the track
     /// ages as if unrecovered.
     pub fn weak_swarm(&mut self, gbest: &State, fh: f64, evidence: bool, p: &Params) {
-        let s: i32 = if !evidence || fh < p.rho_re {
+        let s: i32 = if !evidence || fh < p.weak.rho_re {
             1
-        } else if fh > p.rho_re {
+        } else if fh > p.weak.rho_re {
             -1
         } else {
             0
         };
         // Move towards the best (by `follow_best`) only when it vouches for the target (s < 0).
         let pred = predict(&self.x, &self.v, p);
-        let trust = if s < 0 { p.follow_best * fh.clamp(0.0, 1.0) } else { 0.0 };
+        let trust = if s < 0 { p.weak.follow_best * fh.clamp(0.0, 1.0) } else { 0.0 };
         self.x = pred + (gbest - pred) * trust;
         self.x[2] = self.x[2].max(1.0);
         self.x[3] = self.x[3].max(1.0);
-        let delta = (2.0 - fh) / p.max_age as f64;
+        let delta = (2.0 - fh) / p.weak.max_age as f64;
         self.pen = (self.pen + s as f64 * delta).clamp(0.0, 1.0);
         self.age = (self.age as i64 + s as i64).max(0) as u32;
         self.misses += 1;
@@ -212,7 +201,7 @@ impl Track {
     /// Folds the HoG vector of a matched detection into the template: a running mean that
     /// keeps `keep` of the old template, renormalised. A box that catches an occluder or
     /// jitters off the target then shifts the template only part of the way (see
-    /// `Params::template_keep`).
+    /// `appearance.template_keep`).
     pub fn learn_template(&mut self, feat: &[f32], keep: f64) {
         match self.template.as_mut() {
             Some(t) if keep > 0.0 && t.len() == feat.len() => {
@@ -266,35 +255,18 @@ mod tests {
             t.weak_swarm(&g, if k % 2 == 0 { 0.95 } else { 0.1 }, true, &p);
             assert!((0.0..=1.0).contains(&t.pen));
         }
-        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
+        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
         assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
     }
 
     #[test]
-    fn a_box_of_a_group_moves_the_track_but_not_its_velocity() {
-        let p = Params::default();
-        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
-        for k in 1..=3 {
-            t.steps += 1;
-            t.strong(&Bbox::from_tlwh(2.0 * k as f64, 0.0, 10.0, 20.0), 0.9, 1, false, &p);
-        }
-        let (v, matches, hits) = (t.v, t.history.len(), t.hits);
-        assert!(v[0] > 1.0, "{v:?}");
-        t.steps += 1;
-        let group = Bbox::from_tlwh(-6.0, 0.0, 20.0, 20.0);
-        t.strong(&group, 0.9, 1, true, &p);
-        assert_eq!((t.v, t.history.len()), (v, matches), "velocity and its baseline stay");
-        assert_eq!((t.x[0], t.x[1]), (group.state()[0], group.state()[1]), "the track moves to the box");
-        assert_eq!((t.misses, t.hits), (0, hits + 1), "it is a match all the same");
-    }
-
-    #[test]
     fn the_state_follows_the_swarm_only_when_appearance_vouches() {
-        let p = Params { follow_best: 1.0, ..Params::default() };
+        let mut p = Params::default();
+        p.weak.follow_best = 1.0;
         let start = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
         let g = start.x + State::new(3.0, 0.0, 0.0, 0.0);
         let mut doubtful = start.clone();
-        doubtful.weak_swarm(&g, p.rho_re - 0.05, true, &p);
+        doubtful.weak_swarm(&g, p.weak.rho_re - 0.05, true, &p);
         assert_eq!(doubtful.x, start.x, "below rho_re the state stays on the prediction");
         let mut vouched = start.clone();
         vouched.weak_swarm(&g, 0.95, true, &p);

@@ -1,12 +1,12 @@
 //! The GenTrack step (Alg. 2): particle sampling and PSO per target, target-oriented
 //! association, and state updates of strong, weak and new tracks.
 
-use crate::appearance::{hog, ImageView};
+use crate::appearance::{hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
-use crate::params::{ParamError, Params, ParticleInit, Variant};
+use crate::params::{ParamError, Params, Variant};
 use crate::pso::{optimise, FitnessTerms, SwarmContext};
 use crate::rng::Stream;
 use crate::trace::{Trace, TrackTrace};
@@ -43,7 +43,7 @@ pub struct TrackOutput {
     pub id: u64,
     /// Reported box: for strong tracks the matched detection (eq. 22); for weak ones the motion
     /// model's estimate
-    /// (moved towards the swarm's best only with `Params::follow_best` above 0, and by the
+    /// (moved towards the swarm's best only with `weak.follow_best` above 0, and by the
     /// neighbours in Super).
     pub bbox: Bbox,
     /// Confidence of the last matched detection.
@@ -147,6 +147,17 @@ struct Plan {
     terms: Option<FitnessTerms>,
 }
 
+/// Cost of leaving a track unmatched in the assignment, the same for every track so that none
+/// is favoured. Every C_ij is at most 1, so at 1 the assignment makes as many matches as the
+/// gate allows.
+const UNMATCHED_COST: f64 = 1.0;
+
+/// The median of `xs` (the upper one of an even count); `xs` must not be empty.
+fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
 const PURPOSE_PARTICLES: u64 = 1;
 const PURPOSE_PSO: u64 = 2;
 
@@ -217,7 +228,7 @@ impl Tracker {
     /// [`Tracker::step_with`].
     pub fn prepare<E: Fanout>(&self, frame: u64, image: Option<ImageView<'_>>, fan: &E) -> Prepared {
         let p = &self.params;
-        let layout = p.hog_layout();
+        let layout = HogLayout::DEFAULT;
         let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, p)).collect();
         let neighbours = if p.variant == Variant::Super {
             neighbour_lists(&self.tracks, &predicted, 1.0)
@@ -229,22 +240,14 @@ impl Tracker {
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
             let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
-            let init: Vec<State> = (0..p.particles)
-                .map(|s| {
-                    let from = match p.particle_init {
-                        ParticleInit::FromParticles if !t.particles.is_empty() => t.particles[s % t.particles.len()],
-                        _ => t.x,
-                    };
-                    sample(&from, &t.v, p, &mut rng).0
-                })
-                .collect();
+            let init: Vec<State> = (0..p.pso.particles).map(|_| sample(&t.x, &t.v, p, &mut rng).0).collect();
             if p.variant == Variant::Simple {
                 return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
             }
             let nbs: Vec<Neighbour> =
                 neighbours[i].iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect();
             let scale = axis_scale(&t.bbox());
-            let vs_max = (scale * (p.v_max + p.uv_max)).norm();
+            let vs_max = (scale * (p.motion.v_max + p.motion.uv_max)).norm();
             let ctx = SwarmContext {
                 reference: predicted[i],
                 previous: t.x,
@@ -291,6 +294,10 @@ impl Tracker {
 
     /// [`Tracker::step_prepared`] telling `trace` what it did to every track (see the `trace`
     /// module). The tracks are the same with a trace or without.
+    ///
+    /// The phases of Alg. 2, in order: camera motion, association, strong and weak updates,
+    /// the neighbour adjustment (Super) and the camera's change of velocity for weak tracks,
+    /// the entrance penalty, expiry, births, and the output policy.
     pub fn step_traced<E: Fanout>(
         &mut self,
         input: &FrameInput<'_>,
@@ -304,103 +311,33 @@ impl Tracker {
             _ => self.prepare(input.frame, image, fan),
         };
         self.generation += 1;
-        let Prepared { mut predicted, mut plans, .. } = prepared;
-        let p = self.params.clone();
         self.frames_seen += 1;
-        let (dets, rejected) = filter_detections(input.detections, p.min_conf);
-
-        // 1b. The camera's motion since the last frame, from the confident tracks'
-        // predictions to these detections, moves every track, prediction and particle.
+        let Prepared { mut predicted, mut plans, .. } = prepared;
+        let (dets, rejected) = filter_detections(input.detections);
         if let Some(w) = self.camera_motion(&predicted, &dets) {
-            for (i, t) in self.tracks.iter_mut().enumerate() {
-                t.warp(&w);
-                predicted[i] = w.state(&predicted[i]);
-                let plan = &mut plans[i];
-                plan.gbest = w.state(&plan.gbest);
-                for q in plan.particles.iter_mut() {
-                    *q = w.state(q);
-                }
-            }
+            warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
-        let layout = p.hog_layout();
-        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
-
-        // 2. Target-oriented cost matrix with a gate, then Hungarian assignment.
-        let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, &p);
-        let unmatched = vec![p.unmatched_cost; self.tracks.len()];
-        let matches = assign(&unmatched, dets.len(), &pairs);
-
-        // 3. State updates.
-        let mut det_used = vec![false; dets.len()];
-        let mut matched = vec![None; self.tracks.len()];
-        for &(ti, di) in &matches {
-            let motion = pairs.iter().find(|q| q.track == ti && q.det == di).map_or(0.0, |q| q.motion);
-            matched[ti] = Some((di, motion));
-            det_used[di] = true;
-        }
-        let previous: Vec<State> = self.tracks.iter().map(|t| t.x).collect();
-        let groups = group_matches(&self.tracks, &matched, &predicted, &dets, &p);
-        let mut feat = Vec::new();
-        for (i, t) in self.tracks.iter_mut().enumerate() {
-            t.steps += 1;
-            if p.particle_init == ParticleInit::FromParticles {
-                t.particles = plans[i].particles.clone();
-            }
-            match matched[i] {
-                Some((di, motion)) => {
-                    let d = &dets[di];
-                    t.observe_innovation(motion);
-                    let hidden_for = groups[i].unwrap_or(u32::MAX);
-                    t.group_run = if hidden_for <= p.group_misses { t.group_run + 1 } else { 0 };
-                    t.strong(&d.bbox, d.score, d.class_id, hidden_for <= p.present_misses, &p);
-                    if let Some(img) = image.as_ref() {
-                        hog(img, &d.bbox, &layout, &mut feat);
-                        t.learn_template(&feat, p.template_keep);
-                    }
-                }
-                None => match p.variant {
-                    Variant::Simple => t.weak_simple(&p),
-                    _ => t.weak_swarm(&plans[i].gbest, plans[i].gbest_fh, plans[i].evidence, &p),
-                },
-            }
-        }
+        let p = &self.params;
+        let assoc = associate(&self.tracks, &plans, &predicted, &dets, p);
+        let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
+        update(&mut self.tracks, &assoc, &plans, &predicted, &dets, image.as_ref(), p);
         if p.variant == Variant::Super {
-            // Neighbour states: strong ones at their detection, weak ones at their previous optimum.
-            let nstate: Vec<State> = self
-                .tracks
-                .iter()
-                .zip(&previous)
-                .map(|(t, prev)| if t.state == TrackState::Strong { t.x } else { *prev })
-                .collect();
-            for i in 0..self.tracks.len() {
-                if self.tracks[i].state != TrackState::Weak {
-                    continue;
-                }
-                let nb = neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, 1.0)
-                    .or_else(|| neighbours_of(i, &self.tracks[i].x, &nstate, &self.tracks, p.nei_expand));
-                if let Some(nb) = nb {
-                    self.tracks[i].adjust_by_neighbours(&nb, p.sigma_s);
-                }
-            }
+            adjust_by_neighbours(&mut self.tracks, &before, p);
         }
-        for t in self.tracks.iter_mut() {
-            if t.state != TrackState::Weak {
-                continue;
-            }
-            if let Some((w, h)) = image_size {
-                let b = t.bbox();
-                let (mx, my) = (p.border_margin * b.w, p.border_margin * b.h);
-                if b.u < mx || b.v < my || b.u > w - mx || b.v > h - my {
-                    t.age += p.border_age_step;
-                }
-            }
+        follow_camera(&mut self.tracks, &plans, &before, p);
+        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
+        if let Some(size) = image_size {
+            entrance_penalty(&mut self.tracks, size, p);
         }
-        // Expiry (eq. 26) with the dynamic penalty for young tracks.
-        let expires = |t: &Track| !(t.age < p.max_age && !(t.hits < p.young_hits && t.misses >= p.young_max_age));
+        let young = p.weak.young;
+        let expires = |t: &Track| t.age >= p.weak.max_age || (t.hits < young && t.misses >= young);
         let mut traced: Vec<TrackTrace> = Vec::new();
         if trace.is_some() {
-            for (i, t) in self.tracks.iter().enumerate() {
-                traced.push(TrackTrace {
+            traced = self
+                .tracks
+                .iter()
+                .enumerate()
+                .map(|(i, t)| TrackTrace {
                     frame: input.frame,
                     uid: t.uid,
                     id: t.id,
@@ -409,52 +346,29 @@ impl Tracker {
                     bbox: t.bbox(),
                     predicted: Some(Bbox::from_state(&predicted[i])),
                     best: plans[i].terms.map(|f| (Bbox::from_state(&plans[i].gbest), f)),
-                    matched: matched[i].map(|(di, motion)| {
-                        let cost = pairs.iter().find(|q| q.track == i && q.det == di).map_or(f64::NAN, |q| q.cost);
-                        (di, cost, motion)
-                    }),
+                    matched: assoc.matched[i].map(|(di, motion)| (di, assoc.cost(i, di), motion)),
                     penalty: t.pen,
                     age: t.age,
                     hits: t.hits,
                     misses: t.misses,
                     recovered: t.recovered,
                     expired: expires(t),
-                });
-            }
+                })
+                .collect();
         }
         self.tracks.retain(|t| !expires(t));
-        // New tracks from unmatched confident detections.
         for (di, d) in dets.iter().enumerate() {
-            if det_used[di] || d.score < p.new_track_conf {
-                continue;
+            if !assoc.det_used[di] && d.score >= p.birth.min_conf {
+                self.tracks.push(birth(self.next_uid, d, image.as_ref(), p));
+                self.next_uid += 1;
             }
-            let mut t = Track::new(self.next_uid, &d.bbox, d.score, d.class_id);
-            self.next_uid += 1;
-            if let Some(img) = image.as_ref() {
-                hog(img, &d.bbox, &layout, &mut feat);
-                t.learn_template(&feat, p.template_keep);
-            }
-            self.tracks.push(t);
         }
-
-        // 4. Output policy.
-        let warmup = self.frames_seen <= p.min_hits as u64;
+        let warmup = self.frames_seen <= p.output.min_hits as u64;
         let mut out = Vec::new();
-        for t in self.tracks.iter_mut() {
-            let report = match t.state {
-                TrackState::Strong => t.hits >= p.min_hits || t.id.is_some(),
-                TrackState::New => p.min_hits <= 1 || warmup,
-                TrackState::Weak => {
-                    t.id.is_some() && t.misses <= p.report_weak_frames && t.innovation <= p.report_innovation
-                }
-            };
-            if !report {
-                continue;
-            }
+        for t in self.tracks.iter_mut().filter(|t| p.output.reports(t, warmup)) {
             let id = *t.id.get_or_insert_with(|| {
-                let id = self.next_id;
                 self.next_id += 1;
-                id
+                self.next_id - 1
             });
             out.push(TrackOutput {
                 id,
@@ -469,25 +383,23 @@ impl Tracker {
         out.sort_by_key(|o| o.id);
         if let Some(tr) = trace {
             // Births, then every record with the ids and reports of this step.
-            for t in self.tracks.iter().filter(|t| t.state == TrackState::New) {
-                traced.push(TrackTrace {
-                    frame: input.frame,
-                    uid: t.uid,
-                    id: None,
-                    state: t.state,
-                    reported: false,
-                    bbox: t.bbox(),
-                    predicted: None,
-                    best: None,
-                    matched: None,
-                    penalty: t.pen,
-                    age: t.age,
-                    hits: t.hits,
-                    misses: t.misses,
-                    recovered: false,
-                    expired: false,
-                });
-            }
+            traced.extend(self.tracks.iter().filter(|t| t.state == TrackState::New).map(|t| TrackTrace {
+                frame: input.frame,
+                uid: t.uid,
+                id: None,
+                state: t.state,
+                reported: false,
+                bbox: t.bbox(),
+                predicted: None,
+                best: None,
+                matched: None,
+                penalty: t.pen,
+                age: t.age,
+                hits: t.hits,
+                misses: t.misses,
+                recovered: false,
+                expired: false,
+            }));
             for r in traced.iter_mut() {
                 if let Some(t) = self.tracks.iter().find(|t| t.uid == r.uid) {
                     r.id = t.id;
@@ -504,7 +416,7 @@ impl Tracker {
     /// The camera's motion from the last frame to this one (see the `camera` module), from
     /// the tracks confirmed and matched in the last frame.
     fn camera_motion(&self, predicted: &[State], dets: &[Detection]) -> Option<crate::camera::Warp> {
-        let min = self.params.camera_min_tracks as usize;
+        let min = self.params.camera.min_tracks as usize;
         if min == 0 {
             return None;
         }
@@ -512,7 +424,7 @@ impl Tracker {
             .tracks
             .iter()
             .zip(predicted)
-            .filter(|(t, _)| t.hits >= self.params.min_hits && t.misses == 0)
+            .filter(|(t, _)| t.hits >= self.params.output.min_hits && t.misses == 0)
             .map(|(_, x)| Bbox::from_state(x))
             .collect();
         if confident.len() < min {
@@ -523,16 +435,148 @@ impl Tracker {
     }
 }
 
-/// A confirmed track that, with `misses` frames missed in a row, still counts as there: for
-/// `limit` `present_misses` (births, a group's kept velocity) or `group_misses`.
-fn confirmed_within(t: &Track, misses: u32, limit: u32, p: &Params) -> bool {
-    t.hits >= p.min_hits && misses <= limit
+/// The assignment of one frame: the gated pairs with their costs, and for each track its
+/// detection and motion cost, if matched.
+struct Association {
+    pairs: Vec<Pair>,
+    matched: Vec<Option<(usize, f64)>>,
+    det_used: Vec<bool>,
+}
+
+impl Association {
+    /// The eq. 21 cost of a pair that was admitted.
+    fn cost(&self, track: usize, det: usize) -> f64 {
+        self.pairs.iter().find(|q| q.track == track && q.det == det).map_or(f64::NAN, |q| q.cost)
+    }
+}
+
+/// Moves every track, prediction and particle by the camera's motion (see the `camera` module).
+fn warp_all(tracks: &mut [Track], predicted: &mut [State], plans: &mut [Plan], w: &crate::camera::Warp) {
+    for ((t, pr), plan) in tracks.iter_mut().zip(predicted.iter_mut()).zip(plans.iter_mut()) {
+        t.warp(w);
+        *pr = w.state(pr);
+        plan.gbest = w.state(&plan.gbest);
+        for q in plan.particles.iter_mut() {
+            *q = w.state(q);
+        }
+    }
+}
+
+/// The target-oriented cost matrix with its gate (eqs. 21, 30), then the Hungarian assignment.
+fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Association {
+    let pairs = candidate_pairs(tracks, plans, predicted, dets, p);
+    let matches = assign(&vec![UNMATCHED_COST; tracks.len()], dets.len(), &pairs);
+    let mut det_used = vec![false; dets.len()];
+    let mut matched = vec![None; tracks.len()];
+    for &(ti, di) in &matches {
+        let motion = pairs.iter().find(|q| q.track == ti && q.det == di).map_or(0.0, |q| q.motion);
+        matched[ti] = Some((di, motion));
+        det_used[di] = true;
+    }
+    Association { pairs, matched, det_used }
+}
+
+/// Strong updates (eq. 22) of matched tracks, with their group runs and templates, and weak
+/// updates (Simple: eq. 23; Strengthen and Super: eqs. 24, 25) of the others.
+fn update(
+    tracks: &mut [Track],
+    assoc: &Association,
+    plans: &[Plan],
+    predicted: &[State],
+    dets: &[Detection],
+    image: Option<&ImageView<'_>>,
+    p: &Params,
+) {
+    let groups = group_matches(tracks, &assoc.matched, predicted, dets, p);
+    let mut feat = Vec::new();
+    for (i, t) in tracks.iter_mut().enumerate() {
+        t.steps += 1;
+        match assoc.matched[i] {
+            Some((di, motion)) => {
+                let d = &dets[di];
+                t.observe_innovation(motion);
+                let hidden_for = groups[i].unwrap_or(u32::MAX);
+                t.group_run = if hidden_for <= p.group.misses { t.group_run + 1 } else { 0 };
+                t.strong(&d.bbox, d.score, d.class_id, p);
+                if let Some(img) = image {
+                    hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
+                    t.learn_template(&feat, p.appearance.template_keep);
+                }
+            }
+            None => match p.variant {
+                Variant::Simple => t.weak_simple(p),
+                _ => t.weak_swarm(&plans[i].gbest, plans[i].gbest_fh, plans[i].evidence, p),
+            },
+        }
+    }
+}
+
+/// Super's neighbour adjustment of weak tracks (eq. 31). Neighbours stand where strong ones
+/// were matched and weak ones were before this frame (`before`: state, velocity, seen).
+fn adjust_by_neighbours(tracks: &mut [Track], before: &[(State, State, bool)], p: &Params) {
+    let nstate: Vec<State> =
+        tracks.iter().zip(before).map(|(t, b)| if t.state == TrackState::Strong { t.x } else { b.0 }).collect();
+    for i in 0..tracks.len() {
+        if tracks[i].state != TrackState::Weak {
+            continue;
+        }
+        let nb = neighbours_of(i, &tracks[i].x, &nstate, tracks, 1.0)
+            .or_else(|| neighbours_of(i, &tracks[i].x, &nstate, tracks, p.weak.nei_expand));
+        if let Some(nb) = nb {
+            tracks[i].adjust_by_neighbours(&nb, p.weak.sigma_s);
+        }
+    }
+}
+
+/// Weak tracks take on the confident tracks' common change of velocity, the median over
+/// tracks matched in this frame and the last: a camera that speeds up or slows down its pan
+/// (see `params::Camera::min_tracks`).
+fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, bool)], p: &Params) {
+    if p.camera.min_tracks == 0 {
+        return;
+    }
+    let (mut du, mut dv): (Vec<f64>, Vec<f64>) = tracks
+        .iter()
+        .zip(before)
+        .filter(|(t, b)| t.state == TrackState::Strong && b.2 && t.hits > p.output.min_hits + 1)
+        .map(|(t, b)| (t.v[0] - b.1[0], t.v[1] - b.1[1]))
+        .unzip();
+    if du.len() < p.camera.min_tracks as usize {
+        return;
+    }
+    let (cu, cv) = (median(&mut du), median(&mut dv));
+    for (t, _) in tracks.iter_mut().zip(plans).filter(|(t, pl)| t.state == TrackState::Weak && !pl.evidence) {
+        t.v[0] += cu;
+        t.v[1] += cv;
+    }
+}
+
+/// The entrance penalty: a weak track near the image border (or outside it) ages faster.
+fn entrance_penalty(tracks: &mut [Track], (w, h): (f64, f64), p: &Params) {
+    for t in tracks.iter_mut().filter(|t| t.state == TrackState::Weak) {
+        let b = t.bbox();
+        let (mx, my) = (p.weak.border_margin * b.w, p.weak.border_margin * b.h);
+        if b.u < mx || b.v < my || b.u > w - mx || b.v > h - my {
+            t.age += p.weak.border_age_step;
+        }
+    }
+}
+
+/// A new track from an unmatched confident detection (eq. 22, second line), with its template.
+fn birth(uid: u64, d: &Detection, image: Option<&ImageView<'_>>, p: &Params) -> Track {
+    let mut t = Track::new(uid, &d.bbox, d.score, d.class_id);
+    if let Some(img) = image {
+        let mut feat = Vec::new();
+        hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
+        t.learn_template(&feat, p.appearance.template_keep);
+    }
+    t
 }
 
 /// For each track whose match this frame is a box of a group (the detection also holds
-/// `Params::group_containment` of the predicted box of another confirmed track left
-/// unmatched), how long the most recently seen of those hidden tracks has been missing, this
-/// frame included. Only hidden tracks within `present_misses` or `group_misses` count.
+/// `group.containment` of the predicted box of another confirmed track left unmatched), how
+/// long the most recently seen of those hidden tracks has been missing, this frame included.
+/// Only hidden tracks within `group.misses` count.
 fn group_matches(
     tracks: &[Track],
     matched: &[Option<(usize, f64)>],
@@ -540,34 +584,48 @@ fn group_matches(
     dets: &[Detection],
     p: &Params,
 ) -> Vec<Option<u32>> {
-    if p.group_containment <= 0.0 {
+    if p.group.containment <= 0.0 {
         return vec![None; tracks.len()];
     }
-    let limit = p.present_misses.max(p.group_misses);
     let hidden: Vec<(Bbox, u32)> = (0..tracks.len())
-        .filter(|&j| matched[j].is_none() && confirmed_within(&tracks[j], tracks[j].misses + 1, limit, p))
+        .filter(|&j| matched[j].is_none() && tracks[j].hits >= p.output.min_hits && tracks[j].misses < p.group.misses)
         .map(|j| (Bbox::from_state(&predicted[j]), tracks[j].misses + 1))
         .collect();
     matched
         .iter()
         .zip(tracks)
         .map(|(m, t)| match m {
-            Some((di, _)) if t.hits >= p.min_hits => {
+            Some((di, _)) if t.hits >= p.output.min_hits => {
                 let d = &dets[*di].bbox;
-                hidden.iter().filter(|(b, _)| d.intersection(b) >= p.group_containment * b.w * b.h).map(|h| h.1).min()
+                hidden.iter().filter(|(b, _)| d.intersection(b) >= p.group.containment * b.w * b.h).map(|h| h.1).min()
             }
             _ => None,
         })
         .collect()
 }
 
-fn filter_detections(dets: &[Detection], min_conf: f64) -> (Vec<Detection>, usize) {
+impl crate::params::Output {
+    /// The output policy: whether `t` is reported after this frame's updates. Strong tracks
+    /// once they have `min_hits` matches (or were reported before), new ones only in the first
+    /// `min_hits` frames of a stream (`warmup`), weak ones that were reported before for up to
+    /// `weak_frames` frames after their last match and while their innovation is within
+    /// `innovation`.
+    fn reports(&self, t: &Track, warmup: bool) -> bool {
+        match t.state {
+            TrackState::Strong => t.hits >= self.min_hits || t.id.is_some(),
+            TrackState::New => self.min_hits <= 1 || warmup,
+            TrackState::Weak => t.id.is_some() && t.misses <= self.weak_frames && t.innovation <= self.innovation,
+        }
+    }
+}
+
+fn filter_detections(dets: &[Detection]) -> (Vec<Detection>, usize) {
     let mut out = Vec::with_capacity(dets.len());
     let mut rejected = 0;
     for d in dets {
         if !d.bbox.is_valid() || !(0.0..=1.0).contains(&d.score) {
             rejected += 1;
-        } else if d.score >= min_conf {
+        } else {
             out.push(*d);
         }
     }
@@ -639,15 +697,14 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
         let gate_ahead = t.gate_ahead(p);
         // Only a track after group boxes has a wider gate to give.
         let widened = gate_ahead > gate;
-        let speed = if widened { (t.v[0] * t.v[0] + t.v[1] * t.v[1]).sqrt() } else { 0.0 };
         let ahead = |b: &Bbox| {
             let (du, dv) = (b.u - pb.u, b.v - pb.v);
-            du * t.v[0] + dv * t.v[1] > p.group_gate_cone * (du * du + dv * dv).sqrt() * speed
+            du * t.v[0] + dv * t.v[1] > 0.0
         };
         // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
         // detection, or lies within gate * d_o of it. Beyond that reach no particle can. The
-        // wider gate applies to detections ahead of the track along its velocity (within the
-        // angle whose cosine is `group_gate_cone`).
+        // wider gate applies to detections ahead of the track along its velocity (in the half
+        // plane its velocity points into).
         let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
         diagonals.clear();
         for s in &plans[i].particles {
@@ -676,7 +733,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, g) else {
                 continue;
             };
-            let cost = p.lambda_p * cm + p.lambda_d * (1.0 - d.score) + p.lambda_h * t.pen;
+            let cost = p.cost.lambda_p * cm + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * t.pen;
             pairs.push(Pair { track: i, det: dk, cost, motion: cm });
         }
     }
@@ -758,7 +815,7 @@ mod tests {
     }
 
     #[test]
-    fn a_box_holding_two_targets_leaves_the_velocities_alone() {
+    fn a_box_holding_two_targets_starts_a_group_run() {
         let a = |f: u64| Detection {
             bbox: Bbox::from_tlwh(100.0 + 2.0 * f as f64, 100.0, 40.0, 100.0),
             score: 0.9,
@@ -770,21 +827,19 @@ mod tests {
             class_id: 1,
         };
         for (share, kept) in [(0.7, true), (0.0, false)] {
-            let p = Params { group_containment: share, ..Params::default() };
+            let mut p = Params::default();
+            p.group.containment = share;
             let mut tr = Tracker::new(p, 1).unwrap();
             for f in 1..=6u64 {
                 tr.step(&FrameInput { frame: f, detections: &[a(f), b(f)], image: None, image_size: None });
             }
             assert_eq!(tr.tracks().len(), 2);
-            let before: Vec<State> = tr.tracks().iter().map(|t| t.v).collect();
             // Frame 7: one box around both.
             let both = Detection { bbox: Bbox::from_tlwh(114.0, 100.0, 62.0, 100.0), score: 0.9, class_id: 1 };
             tr.step(&FrameInput { frame: 7, detections: &[both], image: None, image_size: None });
-            let after: Vec<State> = tr.tracks().iter().map(|t| t.v).collect();
             assert_eq!(tr.tracks().iter().filter(|t| t.state == TrackState::Strong).count(), 1);
-            assert_eq!(before == after, kept, "group_containment {share}: {before:?} -> {after:?}");
             let run = tr.tracks().iter().map(|t| t.group_run).max();
-            assert_eq!(run, Some(kept as u32), "group_containment {share}");
+            assert_eq!(run, Some(kept as u32), "group.containment {share}");
             // A box of its own ends the run.
             tr.step(&FrameInput { frame: 8, detections: &[a(8), b(8)], image: None, image_size: None });
             assert_eq!(tr.tracks().iter().map(|t| t.group_run).max(), Some(0));
@@ -838,7 +893,8 @@ mod tests {
     fn weak_tracks_are_reported_only_within_the_innovation_gate() {
         let lists = |f: u64| if f <= 10 { vec![det(10.0 + 2.0 * f as f64, 50.0)] } else { vec![] };
         for (gate, reported) in [(1.0, true), (0.0, false)] {
-            let p = Params { report_innovation: gate, ..Params::for_variant(Variant::Simple) };
+            let mut p = Params::for_variant(Variant::Simple);
+            p.output.innovation = gate;
             let mut tr = Tracker::new(p, 1).unwrap();
             let mut out = StepOutput::default();
             for f in 1..=11u64 {

@@ -1,33 +1,57 @@
 #!/usr/bin/env python3
 """Moving-camera runs: MOT17-02/04/09 (all three detectors) with their detections and ground
 truth moved together by a seeded pan, zoom or shake (runs.camera_path), plus the real moving
-camera of MOT17-05, each tracked with and without camera-motion compensation.
+camera of MOT17-05, each tracked with and without camera-motion compensation (`--off`, by
+default `camera.min_tracks=0`: no estimate and no following), and with `--peers` the best of
+the PyPI peers (ByteTrack, OC-SORT, BoT-SORT from ../shared/tools/peers.py, in $PEERS_PY,
+default /tmp/peers-venv/bin/python, made by ../shared/tools/setup-eval.sh) on the same runs.
 
-usage: camera-motion.py [--variant super] [--seeds 0] [--set NAME=VALUE ...]"""
-import argparse, tempfile
+usage: camera-motion.py [--variant super] [--seeds 0] [--set NAME=VALUE ...] [--off NAME=VALUE] [--peers]"""
+import argparse, os, subprocess, tempfile
+from concurrent.futures import ThreadPoolExecutor
 import runs
 
+PEERS = ['tf_bytetrack', 'pyx_ocsort', 'rf_botsort']
 ap = argparse.ArgumentParser()
 ap.add_argument('--variant', default='super')
 ap.add_argument('--seeds', default='0')
 ap.add_argument('--set', action='append', default=[])
-ap.add_argument('--off', default='camera_min_tracks=0', help='the setting that turns compensation off')
+ap.add_argument('--off', default='camera.min_tracks=0', help='the setting that turns compensation off')
+ap.add_argument('--peers', action='store_true', help='add the best peer per run (mean of the per-run best)')
 a = ap.parse_args()
 tmp = tempfile.mkdtemp()
+py = os.environ.get('PEERS_PY', '/tmp/peers-venv/bin/python')
+tool = os.path.join(os.path.dirname(runs.DATA), 'tools', 'peers.py')
+
+
+def best_peer(rs):
+    def one(job):
+        peer, r = job
+        out = os.path.join(tmp, f'{peer}-{r.name}.txt')
+        subprocess.run([py, tool, peer, r.det_path, out], check=True, capture_output=True)
+        return r.name, runs.score(r, out)['HOTA']
+    best = {}
+    with ThreadPoolExecutor(2) as ex:
+        for name, h in ex.map(one, [(p, r) for p in PEERS for r in rs]):
+            best[name] = max(best.get(name, 0.0), h)
+    return sum(best.values()) / len(best)
+
+
+def row(label, rs):
+    off = runs.evaluate(rs, a.variant, 0, a.set + [a.off])
+    on = runs.evaluate(rs, a.variant, 0, a.set)
+    m = lambda ms, k: sum(x[k] for x in ms.values()) / len(ms)
+    peer = f" | {best_peer(rs):.2f}" if a.peers else ''
+    print(f"| {label} | {len(rs)} | {m(off, 'HOTA'):.2f} | {m(on, 'HOTA'):.2f} | {m(off, 'IDF1'):.2f} | {m(on, 'IDF1'):.2f}{peer} |", flush=True)
+
+
+print('| camera | runs | HOTA without | HOTA with | IDF1 without | IDF1 with |' + (' best peer HOTA |' if a.peers else ''))
+print('|---|---|---|---|---|---|' + ('---|' if a.peers else ''))
 base = [r for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
-print('| camera | runs | HOTA without | HOTA with | IDF1 without | IDF1 with |')
-print('|---|---|---|---|---|---|')
 for mode in ['static', 'pan', 'zoom', 'shake']:
     for seed in [int(s) for s in a.seeds.split(',')]:
         rs = base if mode == 'static' else [runs.augmented(r, mode, seed, tmp) for r in base]
-        off = runs.evaluate(rs, a.variant, 0, a.set + [a.off])
-        on = runs.evaluate(rs, a.variant, 0, a.set)
-        m = lambda ms, k: sum(x[k] for x in ms.values()) / len(ms)
-        print(f"| {mode} (seed {seed}) | {len(rs)} | {m(off, 'HOTA'):.2f} | {m(on, 'HOTA'):.2f} | {m(off, 'IDF1'):.2f} | {m(on, 'IDF1'):.2f} |")
+        row(mode if mode == 'static' else f'{mode} (seed {seed})', rs)
         if mode == 'static':
             break
-real = [r for r in runs.RUNS if r.seq == 'MOT17-05']
-off = runs.evaluate(real, a.variant, 0, a.set + [a.off])
-on = runs.evaluate(real, a.variant, 0, a.set)
-m = lambda ms, k: sum(x[k] for x in ms.values()) / len(ms)
-print(f"| MOT17-05 (a real walking camera) | 3 | {m(off, 'HOTA'):.2f} | {m(on, 'HOTA'):.2f} | {m(off, 'IDF1'):.2f} | {m(on, 'IDF1'):.2f} |")
+row('MOT17-05 (a real walking camera)', [r for r in runs.RUNS if r.seq == 'MOT17-05'])

@@ -9,7 +9,7 @@ A held-out sequence counts as lowered when it loses more than --tolerance (0.1 H
 seed spread of a sequence's mean over seeds 0-3): smaller differences are noise.
 
 usage: prune.py [--seeds 0,1,2,3] [--moving] [--tolerance 0.1] NAME=OFF [NAME=OFF ...]
-  e.g. prune.py birth_containment=0 group_containment=0 size_smoothing=0"""
+  e.g. prune.py group.containment=0 group.gate=0 output.innovation=1"""
 import argparse, tempfile
 import runs
 

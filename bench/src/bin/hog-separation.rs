@@ -7,11 +7,11 @@
 
 use gentrack::appearance::{cosine, hog};
 use gentrack::sim::{generate, render_frames, GtObject, Scene};
-use gentrack::{Bbox, ImageView, Params, PixelFormat};
+use gentrack::{Bbox, ImageView, PixelFormat};
 
 fn main() {
     let frames: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(120);
-    let layout = Params::default().hog_layout();
+    let layout = gentrack::appearance::HogLayout::DEFAULT;
     println!("| scene | pairs | itself | shifted 10 % | shifted 25 % | nearest other | itself > other |");
     println!("|---|---|---|---|---|---|---|");
     for (scene, seed) in [(Scene::Barn, 3u64), (Scene::Crowd, 3), (Scene::Barn, 11), (Scene::Crowd, 11)] {

@@ -28,6 +28,9 @@ enum Cmd {
     Demo(demo::Args),
     /// Track a detection file and write MOTChallenge results.
     Track(track::Args),
+    /// Print every tracker parameter with its value, one `group.name = value` line each (what
+    /// `track --set` and a daemon's `[camera.params]` take).
+    Params(track::ParamsArgs),
     /// Score a result file against ground truth (TrackEval semantics).
     Eval(eval::Args),
     /// Publish detections (and frames) to a camera's services, one list per frame.
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
     let r = match cli.cmd {
         Cmd::Demo(a) => demo::run(a),
         Cmd::Track(a) => track::run(a),
+        Cmd::Params(a) => track::params(a),
         Cmd::Eval(a) => eval::run(a),
         Cmd::Sim(a) => sim::run(a),
         Cmd::Replay(a) => ipc::replay(a),

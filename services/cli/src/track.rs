@@ -40,9 +40,36 @@ pub struct Args {
     /// written, none of the project's additions); --set applies on top.
     #[arg(long, default_value = "default", value_parser = ["default", "paper"])]
     preset: String,
-    /// Override a parameter, NAME=VALUE (repeatable), e.g. --set max_age=40.
+    /// Override a parameter, NAME=VALUE (repeatable), e.g. --set weak.max_age=40 (`gentrack params` lists them).
     #[arg(long = "set", value_name = "NAME=VALUE")]
     set: Vec<String>,
+}
+
+#[derive(clap::Args)]
+pub struct ParamsArgs {
+    /// The variant whose defaults are printed.
+    #[arg(long, default_value = "super")]
+    variant: Variant,
+    /// `default`, or `paper` (Params::paper).
+    #[arg(long, default_value = "default", value_parser = ["default", "paper"])]
+    preset: String,
+    /// Override a parameter first, NAME=VALUE (repeatable), to check a setting.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
+}
+
+/// Prints every parameter as `group.name = value`, grouped as `src/params.rs` has them.
+pub fn params(a: ParamsArgs) -> Result<()> {
+    let mut p = if a.preset == "paper" { Params::paper(a.variant) } else { Params::for_variant(a.variant) };
+    apply_overrides(&mut p, &a.set)?;
+    p.validate().map_err(|e| anyhow!("{e}"))?;
+    let tree = serde_json::to_value(&p)?;
+    println!("# gentrack {} parameters, variant {}", a.preset, a.variant.name());
+    for name in Params::names() {
+        let (g, f) = name.split_once('.').expect("names are group.field");
+        println!("{name} = {}", tree[g][f]);
+    }
+    Ok(())
 }
 
 /// Applies `NAME=VALUE` overrides (see `Params::set`).

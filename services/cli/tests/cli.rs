@@ -142,11 +142,33 @@ fn bad_parameters_are_refused() {
         .arg(d.join("det.txt"))
         .arg("--out")
         .arg(d.join("o.txt"))
-        .args(["--set", "eta=2"])
+        .args(["--set", "pso.eta=2"])
         .output()
         .unwrap();
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("eta"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("parameter `pso.eta`: 2 is not in (0, 1)"), "{err}");
+    let o = bin().args(["params", "--set", "eta=0.6"]).output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("unknown parameter 'eta'"), "{err}");
+}
+
+#[test]
+fn params_lists_every_value_as_set_takes_it() {
+    let text = ok(bin().args(["params", "--variant", "simple", "--set", "weak.max_age=45"]).output().unwrap());
+    let lines: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+    assert!(lines.len() <= 40, "{} parameters", lines.len());
+    assert!(lines.contains(&"weak.max_age = 45") && lines.contains(&"pso.particles = 8"), "{text}");
+    // Every line is a NAME = VALUE that --set takes back.
+    let d = tmpdir("params");
+    ok(bin().args(["sim", "--scene", "crowd", "--frames", "5", "--out"]).arg(&d).output().unwrap());
+    let mut track = bin();
+    track.arg("track").arg("--det").arg(d.join("det.txt")).arg("--out").arg(d.join("o.txt"));
+    for l in &lines {
+        track.args(["--set", &l.replace(" = ", "=")]);
+    }
+    ok(track.output().unwrap());
 }
 
 #[test]

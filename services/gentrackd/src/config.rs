@@ -83,14 +83,15 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
         d.max_detections = c.max_detections.unwrap_or(gentrack_wire::MAX_DETECTIONS);
         d.max_pending = c.max_pending.unwrap_or(d.max_pending);
         let mut p = Params::for_variant(d.variant);
-        for (k, v) in &c.params {
+        let mut values = Vec::new();
+        flatten("", &c.params, &mut values);
+        for (k, v) in values {
             let text = match v {
-                toml::Value::String(s) => s.clone(),
                 toml::Value::Integer(i) => i.to_string(),
                 toml::Value::Float(f) => f.to_string(),
-                other => return Err(at(format!("params.{k}: {other} is not a number or string"))),
+                other => return Err(at(format!("params.{k}: {other} is not a number"))),
             };
-            p.set(k, &text).map_err(|e| at(format!("params.{k}: {}", e.message)))?;
+            p.set(&k, &text).map_err(|e| at(format!("params: {e}")))?;
         }
         d.params = p;
         d.histogram_log = raw.histogram_log_dir.as_ref().map(|dir| dir.join(format!("{}.hlog", c.name)));
@@ -98,6 +99,22 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
     }
     crate::validate_all(&out)?;
     Ok(out)
+}
+
+/// The values of a `[camera.params]` table with their dotted names (`pso.particles`), whether
+/// written as `pso.particles = 8` or as a `[camera.params.pso]` table.
+fn flatten<'a>(
+    prefix: &str,
+    table: impl IntoIterator<Item = (&'a String, &'a toml::Value)>,
+    out: &mut Vec<(String, toml::Value)>,
+) {
+    for (k, v) in table {
+        let name = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match v {
+            toml::Value::Table(t) => flatten(&name, t, out),
+            _ => out.push((name, v.clone())),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -116,7 +133,7 @@ mod tests {
             seed = 4
             frames = true
             frame_wait_ms = 30
-            params = { max_age = 45, eta = 0.6, resample = "discard" }
+            params = { weak.max_age = 45, pso = { eta = 0.6 } }
             [[camera]]
             name = "barn-1"
             pipeline = true
@@ -129,7 +146,7 @@ mod tests {
             (c[0].camera.as_str(), c[0].variant, c[0].seed, c[0].frame_wait),
             ("cam0", gentrack::Variant::Strengthen, 4, Duration::from_millis(30))
         );
-        assert_eq!(c[0].params.max_age, 45);
+        assert_eq!((c[0].params.weak.max_age, c[0].params.pso.eta), (45, 0.6));
         assert_eq!(c[1].variant, gentrack::Variant::Super);
         assert_eq!(c[1].iox_prefix, "t_");
         assert!(!c[0].pipeline && c[1].pipeline);
@@ -140,7 +157,13 @@ mod tests {
         let cases = [
             ("[[camera]]\nname = \"a\"\ncolour = 1\n", "unknown field"),
             ("[[camera]]\nname = \"a\"\nvariant = \"fast\"\n", "unknown variant"),
-            ("[[camera]]\nname = \"a\"\nparams = { eta = 3.0 }\n", "eta"),
+            ("[[camera]]\nname = \"a\"\nparams = { pso.eta = 3.0 }\n", "pso.eta"),
+            (
+                "[[camera]]\nname = \"a\"\n[camera.params.pso]\neta = 3.0\n",
+                "params: parameter `pso.eta`: 3 is not in (0, 1)",
+            ),
+            ("[[camera]]\nname = \"a\"\nparams = { eta = 0.5 }\n", "unknown parameter 'eta'"),
+            ("[[camera]]\nname = \"a\"\nparams = { pso.eta = \"x\" }\n", "is not a number"),
             ("[[camera]]\nname = \"a\"\nparams = { wobble = 1 }\n", "unknown parameter"),
             ("[[camera]]\nname = \"a\"\n[[camera]]\nname = \"a\"\n", "twice"),
             ("[[camera]]\nname = \"a b\"\n", "camera name"),

@@ -85,7 +85,7 @@ fn lying_and_zone_time_on_the_sim_barn() {
 /// The demo's barn (seed 1, 900 frames at 15 fps), tracked from its rendered frames as the demo
 /// does: after a second of warm-up the animals present now are the cows in the scene, give or
 /// take one, in every second, and exactly in four seconds of five. (The ids ever seen, which
-/// the count used to show, reach 22 for the 12 cows.) What is left are duplicate tracks the
+/// the count used to show, reach 21 for the 12 cows.) What is left are duplicate tracks the
 /// tracker keeps on one cow for a few seconds (at 15 s and 38-45 s here): the count cannot
 /// tell them from two cows side by side.
 #[test]
