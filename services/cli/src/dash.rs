@@ -145,7 +145,7 @@ fn redraw(latest: &metrics::Latest, plain: bool) -> Result<()> {
 fn dashboard_remote(a: &DashArgs, latest: &metrics::Latest) -> Result<()> {
     let (session, site) = a.zenoh.open()?;
     let mut feed = wire::zenoh_link::RemoteFeed::new(session, &site, &a.cameras, wire::zenoh_link::Topics::StatsOnly)?;
-    let stop = crate::signals::stop_flag()?;
+    let stop = wire::peer::stop_flag()?;
     let start = Instant::now();
     let mut taken: BTreeMap<String, u64> = BTreeMap::new();
     while !stop.load(std::sync::atomic::Ordering::Relaxed)

@@ -415,7 +415,7 @@ fn tap_remote(a: &TapArgs, rows: &mut Rows) -> Result<(u64, u64, String)> {
         std::slice::from_ref(&a.camera),
         wire::zenoh_link::Topics::TracksAndStats,
     )?;
-    let stop = crate::signals::stop_flag()?;
+    let stop = wire::peer::stop_flag()?;
     let (mut connected, mut looked) = (false, Instant::now() - Duration::from_secs(1));
     loop {
         if looked.elapsed() >= Duration::from_millis(250) {

@@ -7,7 +7,6 @@ mod eval;
 mod files;
 mod ipc;
 mod metrics;
-mod signals;
 mod sim;
 mod track;
 mod web;

@@ -9,8 +9,7 @@ use iceoryx2::prelude::*;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 #[derive(Parser)]
@@ -186,10 +185,7 @@ fn follow_remote(a: &Args, f: &mut Follow) -> Result<u64> {
     let cameras = std::slice::from_ref(&a.camera);
     let mut feed =
         wire::zenoh_link::RemoteFeed::new(session, &site, cameras, wire::zenoh_link::Topics::TracksAndStats)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for s in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(s, stop.clone())?;
-    }
+    let stop = wire::peer::stop_flag()?;
     let mut u = Until { count: 0, last: Instant::now() };
     let mut said = false;
     while !stop.load(Ordering::Relaxed) && !u.done(a, f) {

@@ -227,3 +227,13 @@ pub fn follow(
         }
     }
 }
+
+/// A flag set once SIGINT or SIGTERM arrives, for consumer loops that do not sleep on an
+/// iceoryx2 WaitSet (which reports the signals itself): the remote consumers over Zenoh.
+pub fn stop_flag() -> std::io::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for s in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(s, flag.clone())?;
+    }
+    Ok(flag)
+}
