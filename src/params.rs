@@ -2,7 +2,7 @@
 //!
 //! The values are grouped as the paper's (the symbols of Section II, in [`Pso`], [`Motion`],
 //! [`Cost`], [`Fitness`] and [`Weak`]) and this project's additions ([`Velocity`], [`Gate`],
-//! [`Birth`], [`Group`], [`Camera`], [`Appearance`], [`Output`]). Each value is defined once,
+//! [`Birth`], [`Camera`], [`Appearance`], [`Output`]). Each value is defined once,
 //! in a `group!` below, with its default and range: serde gives the names (`pso.particles`) for
 //! `gentrack track --set` and the daemon's `[camera.params]`, and [`Params::validate`] checks
 //! the ranges. Values the paper fixes are taken from it; values it leaves open were chosen by
@@ -315,27 +315,6 @@ group! {
 }
 
 group! {
-    /// Groups (ours): two targets seen as one box (crossing people, cows side by side).
-    Group "group" {
-        /// A matched detection that holds at least this share of the predicted box of another
-        /// confirmed track left unmatched (for up to `misses` frames) is a box of a group. 0
-        /// turns the rule off.
-        containment: f64 = 0.7, Range::Unit;
-        /// A track's gate grows by this many missed frames' worth (`gate.growth`) for each
-        /// frame in a row its match was a box of a group, but only towards detections ahead
-        /// of it along its velocity. A group box says little about where each member is, so
-        /// when the group parts, the member that walks out of it is farther along than its
-        /// track and needs a wider gate to keep its id; behind it lies the group it leaves.
-        /// TUD-Campus 51.05 -> 54.32 HOTA (a crossing at the left border is kept), MOT17 level.
-        gate: f64 = 3.0, Range::AtLeast(0.0);
-        /// How many frames in a row (this one included) a confirmed track left unmatched
-        /// still counts as hidden inside a group box. 7 to 20 give the same tracks on every
-        /// sequence measured; 6 loses the TUD-Campus crossing, 30 costs TUD-Stadtmitte 1.2.
-        misses: u32 = 10, Range::Count(0.0, 1e6);
-    }
-}
-
-group! {
     /// Camera motion (ours; the `camera` module).
     Camera "camera" {
         /// The global image motion from the last frame is estimated when at least this many
@@ -414,8 +393,6 @@ pub struct Params {
     pub gate: Gate,
     /// Births (ours).
     pub birth: Birth,
-    /// Groups (ours).
-    pub group: Group,
     /// Camera motion (ours).
     pub camera: Camera,
     /// Appearance memory (ours).
@@ -444,7 +421,6 @@ impl Params {
             velocity: Velocity::default(),
             gate: Gate::default(),
             birth: Birth::default(),
-            group: Group::default(),
             camera: Camera::default(),
             appearance: Appearance::default(),
             output: Output::default(),
@@ -456,7 +432,7 @@ impl Params {
     /// swarm's best (eq. 24, `weak.follow_best` 1), social fitness with its velocity share
     /// (eq. 29, `fitness.xi_p` 0.5), the velocity from the last match alone with the size
     /// velocity kept, the template replaced at every match, every weak track reported, and
-    /// no rules for groups or camera motion. Values the paper leaves open keep their
+    /// no camera motion. Values the paper leaves open keep their
     /// defaults. For the side by side table in bench/README.md.
     pub fn paper(variant: Variant) -> Self {
         let mut p = Params::for_variant(variant);
@@ -465,8 +441,6 @@ impl Params {
         p.velocity = Velocity { window: 1, size_share: 1.0 };
         p.appearance.template_keep = 0.0;
         p.output.innovation = 1.0;
-        p.group.containment = 0.0;
-        p.group.gate = 0.0;
         p.camera.min_tracks = 0;
         p
     }
@@ -482,7 +456,6 @@ impl Params {
         self.velocity.validate()?;
         self.gate.validate()?;
         self.birth.validate()?;
-        self.group.validate()?;
         self.camera.validate()?;
         self.appearance.validate()?;
         self.output.validate()?;

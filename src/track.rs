@@ -34,9 +34,6 @@ pub struct Track {
     pub hits: u32,
     /// Frames since the last match.
     pub misses: u32,
-    /// Matches in a row that were boxes of a group (see `params::Group::gate`); kept while
-    /// the track misses, reset by a match of its own.
-    pub group_run: u32,
     /// State after the last step.
     pub state: TrackState,
     /// Class id of the last matched detection.
@@ -73,7 +70,6 @@ impl Track {
             age: 0,
             hits: 1,
             misses: 0,
-            group_run: 0,
             state: TrackState::New,
             class_id,
             score,
@@ -88,17 +84,7 @@ impl Track {
 
     /// This track's gate on the mean motion cost of a pair (see `Params`).
     pub fn gate(&self, p: &Params) -> f64 {
-        self.gate_for(p, 0.0)
-    }
-
-    /// The gate towards a detection ahead of the track along its velocity: wider after
-    /// matches to group boxes (`params::Group::gate`).
-    pub fn gate_ahead(&self, p: &Params) -> f64 {
-        self.gate_for(p, p.group.gate * self.group_run as f64)
-    }
-
-    fn gate_for(&self, p: &Params, extra_misses: f64) -> f64 {
-        (p.gate.motion * (1.0 + p.gate.growth * (self.misses as f64 + extra_misses))).min(1.0)
+        (p.gate.motion * (1.0 + p.gate.growth * self.misses as f64)).min(1.0)
     }
 
     /// Folds the motion cost of a match into the running innovation mean.

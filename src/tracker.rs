@@ -320,7 +320,7 @@ impl Tracker {
         let p = &self.params;
         let assoc = associate(&self.tracks, &plans, &predicted, &dets, p);
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
-        update(&mut self.tracks, &assoc, &plans, &predicted, &dets, image.as_ref(), p);
+        update(&mut self.tracks, &assoc, &plans, &dets, image.as_ref(), p);
         if p.variant == Variant::Super {
             adjust_by_neighbours(&mut self.tracks, &before, p);
         }
@@ -476,18 +476,16 @@ fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Dete
     Association { pairs, matched, det_used }
 }
 
-/// Strong updates (eq. 22) of matched tracks, with their group runs and templates, and weak
+/// Strong updates (eq. 22) of matched tracks, with their templates, and weak
 /// updates (Simple: eq. 23; Strengthen and Super: eqs. 24, 25) of the others.
 fn update(
     tracks: &mut [Track],
     assoc: &Association,
     plans: &[Plan],
-    predicted: &[State],
     dets: &[Detection],
     image: Option<&ImageView<'_>>,
     p: &Params,
 ) {
-    let groups = group_matches(tracks, &assoc.matched, predicted, dets, p);
     let mut feat = Vec::new();
     for (i, t) in tracks.iter_mut().enumerate() {
         t.steps += 1;
@@ -495,8 +493,6 @@ fn update(
             Some((di, motion)) => {
                 let d = &dets[di];
                 t.observe_innovation(motion);
-                let hidden_for = groups[i].unwrap_or(u32::MAX);
-                t.group_run = if hidden_for <= p.group.misses { t.group_run + 1 } else { 0 };
                 t.strong(&d.bbox, d.score, d.class_id, p);
                 if let Some(img) = image {
                     hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
@@ -571,37 +567,6 @@ fn birth(uid: u64, d: &Detection, image: Option<&ImageView<'_>>, p: &Params) -> 
         t.learn_template(&feat, p.appearance.template_keep);
     }
     t
-}
-
-/// For each track whose match this frame is a box of a group (the detection also holds
-/// `group.containment` of the predicted box of another confirmed track left unmatched), how
-/// long the most recently seen of those hidden tracks has been missing, this frame included.
-/// Only hidden tracks within `group.misses` count.
-fn group_matches(
-    tracks: &[Track],
-    matched: &[Option<(usize, f64)>],
-    predicted: &[State],
-    dets: &[Detection],
-    p: &Params,
-) -> Vec<Option<u32>> {
-    if p.group.containment <= 0.0 {
-        return vec![None; tracks.len()];
-    }
-    let hidden: Vec<(Bbox, u32)> = (0..tracks.len())
-        .filter(|&j| matched[j].is_none() && tracks[j].hits >= p.output.min_hits && tracks[j].misses < p.group.misses)
-        .map(|j| (Bbox::from_state(&predicted[j]), tracks[j].misses + 1))
-        .collect();
-    matched
-        .iter()
-        .zip(tracks)
-        .map(|(m, t)| match m {
-            Some((di, _)) if t.hits >= p.output.min_hits => {
-                let d = &dets[*di].bbox;
-                hidden.iter().filter(|(b, _)| d.intersection(b) >= p.group.containment * b.w * b.h).map(|h| h.1).min()
-            }
-            _ => None,
-        })
-        .collect()
 }
 
 impl crate::params::Output {
@@ -694,17 +659,8 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
     for (i, t) in tracks.iter().enumerate() {
         let pb = Bbox::from_state(&predicted[i]);
         let gate = t.gate(p);
-        let gate_ahead = t.gate_ahead(p);
-        // Only a track after group boxes has a wider gate to give.
-        let widened = gate_ahead > gate;
-        let ahead = |b: &Bbox| {
-            let (du, dv) = (b.u - pb.u, b.v - pb.v);
-            du * t.v[0] + dv * t.v[1] > 0.0
-        };
         // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
-        // detection, or lies within gate * d_o of it. Beyond that reach no particle can. The
-        // wider gate applies to detections ahead of the track along its velocity (in the half
-        // plane its velocity points into).
+        // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
         let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
         diagonals.clear();
         for s in &plans[i].particles {
@@ -717,7 +673,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             md = md.max(d);
             diagonals.push(d);
         }
-        let far = gate_ahead * (md + max_det_diag);
+        let far = gate * (md + max_det_diag);
         let reach_u = su + ((mw + max_det_w) / 2.0).max(far);
         let reach_v = sv + ((mh + max_det_h) / 2.0).max(far);
         let lo = us.partition_point(|&u| u < pb.u - reach_u);
@@ -729,8 +685,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             if (d.bbox.v - pb.v).abs() > reach_v {
                 continue;
             }
-            let g = if widened && ahead(&d.bbox) { gate_ahead } else { gate };
-            let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, g) else {
+            let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
                 continue;
             };
             let cost = p.cost.lambda_p * cm + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * t.pen;
@@ -812,67 +767,6 @@ mod tests {
         a.step(&input);
         b.step(&input);
         assert_eq!(a.step(&input).tracks, b.step_prepared(&input, Some(stale), &Sequential).tracks);
-    }
-
-    #[test]
-    fn a_box_holding_two_targets_starts_a_group_run() {
-        let a = |f: u64| Detection {
-            bbox: Bbox::from_tlwh(100.0 + 2.0 * f as f64, 100.0, 40.0, 100.0),
-            score: 0.9,
-            class_id: 1,
-        };
-        let b = |f: u64| Detection {
-            bbox: Bbox::from_tlwh(150.0 - 2.0 * f as f64, 100.0, 40.0, 100.0),
-            score: 0.9,
-            class_id: 1,
-        };
-        for (share, kept) in [(0.7, true), (0.0, false)] {
-            let mut p = Params::default();
-            p.group.containment = share;
-            let mut tr = Tracker::new(p, 1).unwrap();
-            for f in 1..=6u64 {
-                tr.step(&FrameInput { frame: f, detections: &[a(f), b(f)], image: None, image_size: None });
-            }
-            assert_eq!(tr.tracks().len(), 2);
-            // Frame 7: one box around both.
-            let both = Detection { bbox: Bbox::from_tlwh(114.0, 100.0, 62.0, 100.0), score: 0.9, class_id: 1 };
-            tr.step(&FrameInput { frame: 7, detections: &[both], image: None, image_size: None });
-            assert_eq!(tr.tracks().iter().filter(|t| t.state == TrackState::Strong).count(), 1);
-            let run = tr.tracks().iter().map(|t| t.group_run).max();
-            assert_eq!(run, Some(kept as u32), "group.containment {share}");
-            // A box of its own ends the run.
-            tr.step(&FrameInput { frame: 8, detections: &[a(8), b(8)], image: None, image_size: None });
-            assert_eq!(tr.tracks().iter().map(|t| t.group_run).max(), Some(0));
-        }
-    }
-
-    #[test]
-    fn after_group_boxes_the_gate_widens_ahead_only() {
-        let p = Params::default();
-        let mut t = Track::new(1, &Bbox::from_tlwh(100.0, 100.0, 40.0, 100.0), 0.9, 1);
-        t.hits = 10;
-        t.v = State::new(3.0, 0.0, 0.0, 0.0);
-        let predicted = vec![predict(&t.x, &t.v, &p)];
-        let plans = vec![Plan {
-            particles: vec![predicted[0]],
-            gbest: predicted[0],
-            gbest_fh: 0.0,
-            evidence: false,
-            terms: None,
-        }];
-        // 20 px off a 40 x 100 box: C_m = (1 - 20 / 60) * 20 / (2 * 107.7) = 0.062, above the
-        // gate of 0.05 and below 0.05 * (1 + 0.05 * 3 * 5) = 0.0875 after five group boxes.
-        let shifted = |dx: f64| {
-            let b = Bbox::from_state(&predicted[0]);
-            Detection { bbox: Bbox { u: b.u + dx, ..b }, score: 0.9, class_id: 1 }
-        };
-        let dets = [shifted(-20.0), shifted(20.0)];
-        for (run, want) in [(0, vec![]), (5, vec![1])] {
-            t.group_run = run;
-            let pairs = candidate_pairs(std::slice::from_ref(&t), &plans, &predicted, &dets, &p);
-            let got: Vec<usize> = pairs.iter().map(|q| q.det).collect();
-            assert_eq!(got, want, "group_run {run}");
-        }
     }
 
     #[test]

@@ -2,8 +2,9 @@
 """The rule for keeping rules: a parameter value (a rule switched on, a value changed) stays
 only if it raises the mean HOTA over every run of the suite AND passes leave-one-sequence-out:
 for each sequence (all of its detectors), the value chosen on the other sequences alone must
-not lower that sequence's mean HOTA against the baseline by more than --tolerance (0.1 HOTA,
-about the seed spread of a sequence's mean over seeds 0-3).
+not lower that sequence's mean HOTA against the baseline by more than its tolerance: --tolerance
+(0.1 HOTA) or twice the standard error of the per-seed differences, whichever is larger
+(runs.drop_tolerance).
 
 usage: loso.py NAME BASE V1 [V2 ...] [--variant super] [--seeds 0,1] [--set OTHER=VALUE ...] [--moving]
   e.g. loso.py birth_containment 0 0.7     (the rule off, and on at its default)
@@ -39,14 +40,24 @@ if a.sims:
     suite += runs.sims(_t.mkdtemp())
 seqs = sorted({r.seq for r in suite})
 
-# HOTA[value][run] averaged over seeds.
-hota = {}
+# HOTA[value][run] averaged over seeds, and per seed.
+hota, per_seed = {}, {}
 for v in values:
     acc = {}
+    per_seed[v] = []
     for s in seeds:
-        for name, m in runs.evaluate(suite, variant=a.variant, seed=s, sets=a.set + [f'{a.name}={v}']).items():
+        got = runs.evaluate(suite, variant=a.variant, seed=s, sets=a.set + [f'{a.name}={v}'])
+        per_seed[v].append({name: m['HOTA'] for name, m in got.items()})
+        for name, m in got.items():
             acc[name] = acc.get(name, 0.0) + m['HOTA'] / len(seeds)
     hota[v] = acc
+
+def seed_means(v, seq):
+    out = []
+    for h in per_seed[v]:
+        ms = [x for n, x in h.items() if n.split('.')[0] == seq]
+        out.append(sum(ms) / len(ms))
+    return out
 
 def seq_mean(v, seq):
     ms = [h for n, h in hota[v].items() if n.split('.')[0] == seq]
@@ -69,8 +80,9 @@ for held in seqs:
     rest = [s for s in seqs if s != held]
     chosen = max(values, key=lambda v: mean_over(v, rest))
     d = seq_mean(chosen, held) - seq_mean(a.base, held)
-    verdict = 'ok' if d > -a.tolerance else 'LOWERS it'
-    ok = ok and d > -a.tolerance
-    print(f'held out {held}: chosen {chosen}, {held} {seq_mean(a.base, held):.2f} -> {seq_mean(chosen, held):.2f} ({d:+.2f}) {verdict}')
+    tol = runs.drop_tolerance(seed_means(chosen, held), seed_means(a.base, held), a.tolerance)
+    verdict = 'ok' if d > -tol else 'LOWERS it'
+    ok = ok and d > -tol
+    print(f'held out {held}: chosen {chosen}, {held} {seq_mean(a.base, held):.2f} -> {seq_mean(chosen, held):.2f} ({d:+.2f}, tolerance {tol:.2f}) {verdict}')
 print(f"\nverdict: {'keep ' + best if ok else 'keep the baseline ' + a.base}")
 sys.exit(0 if ok else 1)

@@ -5,11 +5,12 @@ HOTA over every run of the suite, and leave-one-sequence-out as in loso.py) and 
 one whose removal raises the mean most among those that fail; it stops when every remaining
 rule passes. Rules interact, so one at a time against the defaults is not enough.
 
-A held-out sequence counts as lowered when it loses more than --tolerance (0.1 HOTA, about the
-seed spread of a sequence's mean over seeds 0-3): smaller differences are noise.
+A held-out sequence counts as lowered when it loses more than --tolerance (0.1 HOTA) or twice the
+standard error of its per-seed differences, whichever is larger (runs.drop_tolerance): smaller
+differences are noise.
 
 usage: prune.py [--seeds 0,1,2,3] [--moving] [--tolerance 0.1] NAME=OFF [NAME=OFF ...]
-  e.g. prune.py group.containment=0 group.gate=0 output.innovation=1"""
+  e.g. prune.py gate.growth=0 output.innovation=1 weak.border_age_step=0"""
 import argparse, tempfile
 import runs
 
@@ -31,15 +32,18 @@ if a.sims:
 seqs = sorted({r.seq for r in suite})
 cache = {}
 
-def hota(sets):
+def per_seed(sets):
     key = tuple(sorted(sets))
     if key not in cache:
-        acc = {}
-        for s in seeds:
-            for n, m in runs.evaluate(suite, seed=s, sets=list(sets)).items():
-                acc[n] = acc.get(n, 0.0) + m['HOTA'] / len(seeds)
-        cache[key] = acc
+        cache[key] = [{n: m['HOTA'] for n, m in runs.evaluate(suite, seed=s, sets=list(sets)).items()} for s in seeds]
     return cache[key]
+
+def hota(sets):
+    ps = per_seed(sets)
+    return {n: sum(h[n] for h in ps) / len(ps) for n in ps[0]}
+
+def seed_means(sets, seq):
+    return [mean(h, [seq]) for h in per_seed(sets)]
 
 def mean(h, among=None):
     v = [x for n, x in h.items() if among is None or n.split('.')[0] in among]
@@ -60,12 +64,13 @@ while True:
         for held in seqs:
             rest = [s for s in seqs if s != held]
             keep = mean(on_h, rest) > mean(off_h, rest)
-            chosen, other = (on_h, off_h) if keep else (off_h, on_h)
+            chosen, chosen_sets = (on_h, ctx) if keep else (off_h, ctx + [f'{name}={off[name]}'])
             # The rule is judged against being off: with `held` unseen, does the choice lower it?
-            loso.append((held, mean(chosen, [held]) - mean(off_h, [held])))
-        ok = gain > 0 and all(d > -a.tolerance for _, d in loso)
+            tol = runs.drop_tolerance(seed_means(chosen_sets, held), seed_means(ctx + [f'{name}={off[name]}'], held), a.tolerance)
+            loso.append((held, mean(chosen, [held]) - mean(off_h, [held]), tol))
+        ok = gain > 0 and all(d > -t for _, d, t in loso)
         verdicts.append((name, gain, ok, loso))
-        bad = ', '.join(f'{h} {d:+.2f}' for h, d in loso if d <= -a.tolerance)
+        bad = ', '.join(f'{h} {d:+.2f} (tolerance {t:.2f})' for h, d, t in loso if d <= -t)
         print(f"  {name}: on {mean(on_h):.2f} vs off {mean(off_h):.2f} ({gain:+.2f}) {'passes' if ok else 'FAILS'}{' (held out: ' + bad + ')' if bad else ''}")
     failing = [v for v in verdicts if not v[2]]
     print(f"context off: {', '.join(removed) or 'none'}; mean {mean(on_h):.2f}")

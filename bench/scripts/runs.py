@@ -85,6 +85,19 @@ def peer_bars():
     return bars
 
 
+def drop_tolerance(chosen, base, floor=0.1):
+    """How far a held-out sequence may fall before it counts as lowered: `floor`, or twice the
+    standard error of the paired per-seed differences (`chosen[s] - base[s]`, the sequence's mean
+    HOTA with each seed), whichever is larger. A sequence whose seeds spread by 2-3 HOTA
+    (TUD-Campus) is not lowered by a few tenths; one that every seed agrees on is."""
+    d = [c - b for c, b in zip(chosen, base)]
+    if len(d) < 2:
+        return floor
+    m = sum(d) / len(d)
+    sd = (sum((x - m) ** 2 for x in d) / (len(d) - 1)) ** 0.5
+    return max(floor, 2 * sd / len(d) ** 0.5)
+
+
 def mean(ms, key='HOTA'):
     return sum(m[key] for m in ms.values()) / len(ms)
 
