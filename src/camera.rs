@@ -23,7 +23,7 @@
 //! what this adds is a camera that jumps (a hand-held or vehicle camera, a bump): on MOT17
 //! runs shaken that way HOTA 31.4 -> 46.3, with the real runs level (bench/README.md).
 
-use crate::geometry::{Bbox, State};
+use crate::geometry::{median, Bbox, State};
 
 /// A detection may vote for a track if its centre is within this many of the track's box
 /// heights of the prediction: a camera moving that far in one frame blurs the image anyway.
@@ -99,8 +99,7 @@ pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option
         return None;
     }
     let mut widths: Vec<f64> = predicted.iter().map(|b| b.w).collect();
-    widths.sort_by(f64::total_cmp);
-    let cell = (TOLERANCE * widths[widths.len() / 2]).max(1e-6);
+    let cell = (TOLERANCE * median(&mut widths)).max(1e-6);
     // Votes: one per track and cell, counted in sorted order (deterministic ties).
     let key = |du: f64, dv: f64| ((du / cell).floor() as i64, (dv / cell).floor() as i64);
     let mut votes: Vec<((i64, i64), usize)> = cands.iter().map(|&(i, du, dv)| (key(du, dv), i)).collect();

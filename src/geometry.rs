@@ -5,6 +5,12 @@ use nalgebra::Vector4;
 /// A state or velocity vector (u, v, w, h) or (du, dv, dw, dh).
 pub type State = Vector4<f64>;
 
+/// The median of `xs` (the upper one of an even count), sorting it; `xs` must not be empty.
+pub fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
 /// An axis-aligned box stored by centre and size, the paper's object state (Section II.C.1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bbox {

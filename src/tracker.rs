@@ -4,7 +4,7 @@
 use crate::appearance::{hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
-use crate::geometry::{Bbox, State};
+use crate::geometry::{median, Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
 use crate::params::{ParamError, Params, Variant};
 use crate::pso::{optimise, FitnessTerms, SwarmContext};
@@ -151,12 +151,6 @@ struct Plan {
 /// is favoured. Every C_ij is at most 1, so at 1 the assignment makes as many matches as the
 /// gate allows.
 const UNMATCHED_COST: f64 = 1.0;
-
-/// The median of `xs` (the upper one of an even count); `xs` must not be empty.
-fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
-}
 
 const PURPOSE_PARTICLES: u64 = 1;
 const PURPOSE_PSO: u64 = 2;
@@ -346,7 +340,7 @@ impl Tracker {
                     bbox: t.bbox(),
                     predicted: Some(Bbox::from_state(&predicted[i])),
                     best: plans[i].terms.map(|f| (Bbox::from_state(&plans[i].gbest), f)),
-                    matched: assoc.matched[i].map(|(di, motion)| (di, assoc.cost(i, di), motion)),
+                    matched: assoc.matched[i].map(|q| (q.det, q.cost, q.motion)),
                     penalty: t.pen,
                     age: t.age,
                     hits: t.hits,
@@ -435,19 +429,11 @@ impl Tracker {
     }
 }
 
-/// The assignment of one frame: the gated pairs with their costs, and for each track its
-/// detection and motion cost, if matched.
+/// The assignment of one frame: for each track its matched pair (detection, eq. 21 cost and
+/// motion cost), if any, and which detections were taken.
 struct Association {
-    pairs: Vec<Pair>,
-    matched: Vec<Option<(usize, f64)>>,
+    matched: Vec<Option<Pair>>,
     det_used: Vec<bool>,
-}
-
-impl Association {
-    /// The eq. 21 cost of a pair that was admitted.
-    fn cost(&self, track: usize, det: usize) -> f64 {
-        self.pairs.iter().find(|q| q.track == track && q.det == det).map_or(f64::NAN, |q| q.cost)
-    }
 }
 
 /// Moves every track, prediction and particle by the camera's motion (see the `camera` module).
@@ -469,11 +455,10 @@ fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Dete
     let mut det_used = vec![false; dets.len()];
     let mut matched = vec![None; tracks.len()];
     for &(ti, di) in &matches {
-        let motion = pairs.iter().find(|q| q.track == ti && q.det == di).map_or(0.0, |q| q.motion);
-        matched[ti] = Some((di, motion));
+        matched[ti] = pairs.iter().find(|q| q.track == ti && q.det == di).copied();
         det_used[di] = true;
     }
-    Association { pairs, matched, det_used }
+    Association { matched, det_used }
 }
 
 /// Strong updates (eq. 22) of matched tracks, with their templates, and weak
@@ -490,9 +475,9 @@ fn update(
     for (i, t) in tracks.iter_mut().enumerate() {
         t.steps += 1;
         match assoc.matched[i] {
-            Some((di, motion)) => {
-                let d = &dets[di];
-                t.observe_innovation(motion);
+            Some(q) => {
+                let d = &dets[q.det];
+                t.observe_innovation(q.motion);
                 t.strong(&d.bbox, d.score, d.class_id, p);
                 if let Some(img) = image {
                     hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
