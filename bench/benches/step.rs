@@ -4,7 +4,11 @@
 //!   ../shared/data when present, otherwise the group is skipped with a message).
 //! - `sim_crowd/<variant>`: the synthetic crowd scene (always available).
 //! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG.
-//! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500.
+//! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500, 1000.
+//!
+//! `mot17_04`, `sim_crowd` and `targets` also time `bytetrack_trackforge`, the Rust ByteTrack of
+//! the `trackforge` crate (the fastest native peer) with the thresholds `../shared/tools` scores it
+//! with, on the same detections in the same run.
 //!
 //! Each benchmark replays a whole sequence per iteration batch and reports time per frame
 //! (throughput in elements = frames). A correctness check runs before timing.
@@ -27,6 +31,21 @@ fn replay(frames: &[Vec<Detection>], variant: Variant, size: Option<(f64, f64)>)
     n
 }
 
+/// The detections as trackforge takes them: tlwh, score, class.
+type PeerFrame = Vec<([f32; 4], f32, i64)>;
+
+fn peer_frames(frames: &[Vec<Detection>]) -> Vec<PeerFrame> {
+    let tlwh = |b: &Bbox| b.to_tlwh().map(|x| x as f32);
+    frames.iter().map(|d| d.iter().map(|d| (tlwh(&d.bbox), d.score as f32, 0)).collect()).collect()
+}
+
+/// trackforge's ByteTrack over the sequence (track_thresh 0.6, buffer 30, match 0.8, det 0.6).
+/// The per-frame copy its `update` takes by value is part of its time, as in its own API.
+fn replay_peer(frames: &[PeerFrame]) -> usize {
+    let mut t = trackforge::trackers::byte_track::ByteTrack::new(0.6, 30, 0.8, 0.6);
+    frames.iter().map(|d| t.update(d.clone()).len()).sum()
+}
+
 fn mot17(c: &mut Criterion) {
     let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mot17/MOT17-04/det-frcnn.csv");
     let Ok(text) = std::fs::read_to_string(&p) else {
@@ -41,6 +60,9 @@ fn mot17(c: &mut Criterion) {
         assert!(replay(&frames, v, Some((1920.0, 1080.0))) > 20_000, "tracker lost the sequence");
         g.bench_function(v.name(), |b| b.iter(|| black_box(replay(&frames, v, Some((1920.0, 1080.0))))));
     }
+    let peer = peer_frames(&frames);
+    assert!(replay_peer(&peer) > 20_000, "the peer lost the sequence");
+    g.bench_function("bytetrack_trackforge", |b| b.iter(|| black_box(replay_peer(&peer))));
     g.finish();
 }
 
@@ -54,6 +76,9 @@ fn sim(c: &mut Criterion) {
         assert!(replay(&frames, v, None) > 3000);
         g.bench_function(v.name(), |b| b.iter(|| black_box(replay(&frames, v, None))));
     }
+    let peer = peer_frames(&frames);
+    assert!(replay_peer(&peer) > 3000);
+    g.bench_function("bytetrack_trackforge", |b| b.iter(|| black_box(replay_peer(&peer))));
     g.finish();
 }
 
@@ -109,12 +134,17 @@ fn grid(n: usize, frames: usize) -> Vec<Vec<Detection>> {
 fn targets(c: &mut Criterion) {
     let mut g = c.benchmark_group("targets");
     g.sample_size(10);
-    for n in [10usize, 100, 500] {
+    for n in [10usize, 100, 500, 1000] {
         let frames = grid(n, 30);
         assert!(replay(&frames[..5], Variant::Super, None) >= n * 3);
         g.throughput(Throughput::Elements(frames.len() as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &frames, |b, fr| {
+        g.bench_with_input(BenchmarkId::new("super", n), &frames, |b, fr| {
             b.iter(|| black_box(replay(fr, Variant::Super, None)))
+        });
+        let peer = peer_frames(&frames);
+        assert!(replay_peer(&peer) >= n * 20, "the peer lost the grid");
+        g.bench_with_input(BenchmarkId::new("bytetrack_trackforge", n), &peer, |b, fr| {
+            b.iter(|| black_box(replay_peer(fr)))
         });
     }
     g.finish();
