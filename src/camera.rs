@@ -22,6 +22,9 @@
 //! either. A smooth pan is mostly carried by the tracks' velocities already;
 //! what this adds is a camera that jumps (a hand-held or vehicle camera, a bump): on MOT17
 //! runs shaken that way HOTA 31.4 -> 46.3, with the real runs level (bench/README.md).
+//!
+//! With a frame, the tracker first moves everything by the shift read from the pixels
+//! (`frame_shift`), and this estimate then fits what that leaves (a zoom, or no frame at all).
 
 use crate::geometry::{median, Bbox, State};
 

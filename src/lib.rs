@@ -25,6 +25,7 @@ pub mod association;
 pub mod camera;
 pub mod eval;
 pub mod fitness;
+pub mod frame_shift;
 pub mod geometry;
 pub mod mot;
 pub mod motion;

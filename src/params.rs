@@ -335,6 +335,11 @@ group! {
         ///
         /// 0 turns both off.
         min_tracks: u32 = 8, Range::Count(0.0, 1e6);
+        /// 1: with a frame, the camera's shift since the last frame is also read from the
+        /// pixels (the `frame_shift` module) and every track, prediction and particle moved by
+        /// it before the estimate above, which then fits what is left (a zoom); needs no
+        /// targets, so it follows a pan with few in view. 0 turns it off.
+        from_frames: u32 = 1, Range::Count(0.0, 1.0);
     }
 }
 
@@ -442,6 +447,7 @@ impl Params {
         p.appearance.template_keep = 0.0;
         p.output.innovation = 1.0;
         p.camera.min_tracks = 0;
+        p.camera.from_frames = 0;
         p
     }
 

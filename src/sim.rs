@@ -8,6 +8,11 @@
 //!
 //! The detector misses in bursts (a per-target bad state), misses occluded targets more often,
 //! jitters boxes in proportion to their size, adds false positives, and reports confidences.
+//!
+//! The camera may move ([`CameraPath`]): the scene plays out in world coordinates, and each
+//! frame's view maps them into the image by a similarity about the image centre. Ground truth,
+//! detections and rendered frames (background included) are all in the moved image, so a
+//! tracker sees what a panning, zooming or hand-held camera would show.
 
 use crate::geometry::Bbox;
 use crate::rng::Stream;
@@ -31,6 +36,102 @@ impl std::str::FromStr for Scene {
             o => Err(format!("unknown scene '{o}' (expected crowd or barn)")),
         }
     }
+}
+
+/// How the simulated camera moves, with the same forms as the moving-camera runs of
+/// `bench/scripts/runs.py` (`camera_path`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CameraPath {
+    /// A camera on a post.
+    #[default]
+    Static,
+    /// A slow sweep of a tenth of the width and back every 150 frames (and a fiftieth of the
+    /// height every 90).
+    Pan,
+    /// In and out by 15 % every 200 frames.
+    Zoom,
+    /// Hand-held: a random walk of the velocity (0.4 % of the size a frame) pulled back to rest.
+    Shake,
+}
+
+impl std::str::FromStr for CameraPath {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "static" => Ok(CameraPath::Static),
+            "pan" => Ok(CameraPath::Pan),
+            "zoom" => Ok(CameraPath::Zoom),
+            "shake" => Ok(CameraPath::Shake),
+            o => Err(format!("unknown camera '{o}' (expected static, pan, zoom or shake)")),
+        }
+    }
+}
+
+/// The camera at one frame: a world point `(x, y)` is seen at
+/// `(s (x - cx) + cx + du, s (y - cy) + cy + dv)`, with `(cx, cy)` the image centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    /// Scale about the image centre.
+    pub s: f64,
+    /// Shift after scaling, pixels.
+    pub du: f64,
+    /// Shift after scaling, pixels.
+    pub dv: f64,
+}
+
+impl View {
+    /// The still camera.
+    pub const STILL: View = View { s: 1.0, du: 0.0, dv: 0.0 };
+
+    /// A world box as this view shows it in a `width` x `height` image.
+    pub fn bbox(&self, b: &Bbox, width: f64, height: f64) -> Bbox {
+        if *self == View::STILL {
+            return *b;
+        }
+        let (cx, cy) = (width / 2.0, height / 2.0);
+        Bbox {
+            u: self.s * (b.u - cx) + cx + self.du,
+            v: self.s * (b.v - cy) + cy + self.dv,
+            w: self.s * b.w,
+            h: self.s * b.h,
+        }
+    }
+
+    /// The world point seen at image pixel `(x, y)`.
+    fn world(&self, x: f64, y: f64, cx: f64, cy: f64) -> (f64, f64) {
+        ((x - cx - self.du) / self.s + cx, (y - cy - self.dv) / self.s + cy)
+    }
+}
+
+/// One view per frame (index 0 is frame 1) for `path`, seeded apart from the scene so that a
+/// still camera gives the same scene as before cameras existed.
+pub fn camera_views(path: CameraPath, frames: usize, width: usize, height: usize, seed: u64) -> Vec<View> {
+    use std::f64::consts::TAU;
+    let (w, h) = (width as f64, height as f64);
+    let mut rng = Stream::keyed(seed, 0, 0, 0xca3e);
+    let phase = rng.uniform() * TAU;
+    let (mut u, mut v, mut vu, mut vv) = (0.0, 0.0, 0.0, 0.0);
+    (1..=frames)
+        .map(|f| {
+            let t = f as f64;
+            match path {
+                CameraPath::Static => View::STILL,
+                CameraPath::Pan => View {
+                    s: 1.0,
+                    du: 0.1 * w * (TAU * t / 150.0 + phase).sin(),
+                    dv: 0.02 * h * (TAU * t / 90.0 + phase).sin(),
+                },
+                CameraPath::Zoom => View { s: 1.0 + 0.15 * (TAU * t / 200.0 + phase).sin(), du: 0.0, dv: 0.0 },
+                CameraPath::Shake => {
+                    vu = 0.7 * vu - 0.05 * u + rng.normal() * 0.004 * w;
+                    vv = 0.7 * vv - 0.05 * v + rng.normal() * 0.004 * h;
+                    u += vu;
+                    v += vv;
+                    View { s: 1.0, du: u, dv: v }
+                }
+            }
+        })
+        .collect()
 }
 
 /// One ground-truth object in a frame.
@@ -68,6 +169,8 @@ pub struct Sequence {
     pub fps: u32,
     /// Frames, index 0 is frame 1.
     pub frames: Vec<SimFrame>,
+    /// The camera of each frame.
+    pub views: Vec<View>,
     /// Seed of the scene (also keys the rendered background).
     pub seed: u64,
 }
@@ -108,12 +211,18 @@ impl Agent {
     }
 }
 
-/// Generates `frames` frames of `scene` from `seed`.
+/// Generates `frames` frames of `scene` from `seed`, seen by a still camera.
 pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
+    generate_with(scene, frames, seed, CameraPath::Static)
+}
+
+/// Generates `frames` frames of `scene` from `seed`, seen by a camera moving along `camera`.
+pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath) -> Sequence {
     let (width, height, fps) = match scene {
         Scene::Crowd => (1920usize, 1080usize, 30u32),
         Scene::Barn => (1280, 720, 15),
     };
+    let views = camera_views(camera, frames, width, height, seed);
     let (wf, hf) = (width as f64, height as f64);
     let mut rng = Stream::keyed(seed, 0, 0, 0x5eed);
     let mut agents: Vec<Agent> = Vec::new();
@@ -172,7 +281,7 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
         agents.push(a);
     }
     let mut out = Vec::with_capacity(frames);
-    for _f in 0..frames {
+    for view in &views {
         // Motion.
         for a in agents.iter_mut() {
             match scene {
@@ -219,7 +328,7 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
             }
         }
         // Ground truth with visibility from depth order.
-        let boxes: Vec<Bbox> = agents.iter().map(|a| a.bbox(scene, hf)).collect();
+        let boxes: Vec<Bbox> = agents.iter().map(|a| view.bbox(&a.bbox(scene, hf), wf, hf)).collect();
         let mut frame = SimFrame::default();
         for (i, a) in agents.iter().enumerate() {
             let b = boxes[i];
@@ -278,7 +387,7 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
         }
         out.push(frame);
     }
-    Sequence { width, height, fps, frames: out, seed }
+    Sequence { width, height, fps, frames: out, views, seed }
 }
 
 impl Sequence {
@@ -319,13 +428,23 @@ pub fn render_frames(seq: &Sequence, n: usize) -> Vec<Vec<u8>> {
 /// tightly packed). Nearer targets are drawn over farther ones.
 pub fn render(seq: &Sequence, index: usize, buf: &mut Vec<u8>) {
     let (w, h) = (seq.width, seq.height);
+    let view = seq.views.get(index).copied().unwrap_or(View::STILL);
+    let (cx, cy) = (w as f64 / 2.0, h as f64 / 2.0);
     buf.clear();
     buf.resize(w * h * 3, 0);
-    // Background: a soft gradient with fixed speckle, the same every frame.
+    // Background: a soft gradient with fixed speckle in 8-pixel cells of the world, so it
+    // moves with the camera.
     for y in 0..h {
         for x in 0..w {
-            let n = (hash2(seq.seed, (x / 8) as u64, (y / 8) as u64) & 31) as u8;
-            let g = (90 + (y * 60 / h) as u8).saturating_add(n);
+            let (cell_x, cell_y, row) = if view == View::STILL {
+                ((x / 8) as u64, (y / 8) as u64, y)
+            } else {
+                let (wx, wy) = view.world(x as f64, y as f64, cx, cy);
+                let row = wy.clamp(0.0, (h - 1) as f64) as usize;
+                ((wx / 8.0).floor() as i64 as u64, (wy / 8.0).floor() as i64 as u64, row)
+            };
+            let n = (hash2(seq.seed, cell_x, cell_y) & 31) as u8;
+            let g = (90 + (row * 60 / h) as u8).saturating_add(n);
             let i = (y * w + x) * 3;
             buf[i] = g;
             buf[i + 1] = g.saturating_add(10);
@@ -348,7 +467,8 @@ pub fn render(seq: &Sequence, index: usize, buf: &mut Vec<u8>) {
         let ye = ((y0 + bh).min(h as f64)).max(0.0) as usize;
         for y in ys..ye {
             for x in xs..xe {
-                let (lx, ly) = (x as f64 - x0, y as f64 - y0);
+                // Texture coordinates in the world, so a zoom scales the stripes too.
+                let (lx, ly) = ((x as f64 - x0) / view.s, (y as f64 - y0) / view.s);
                 let s = ((lx * ca + ly * sa) / period).floor() as i64;
                 let c = if s.rem_euclid(2) == 0 { c1 } else { c2 };
                 let i = (y * w + x) * 3;

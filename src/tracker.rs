@@ -167,6 +167,8 @@ pub struct Tracker {
     frames_seen: u64,
     /// Counts steps and resets, so a [`Prepared`] stage made before either is not used.
     generation: u64,
+    /// The last frame's small grey picture, for the camera's shift read from the pixels.
+    thumb: Option<crate::frame_shift::Thumb>,
 }
 
 /// Particle sampling and PSO of every track for one frame (see [`Tracker::prepare`]).
@@ -183,7 +185,16 @@ impl Tracker {
     /// A tracker with validated parameters and a seed.
     pub fn new(params: Params, seed: u64) -> Result<Self, ParamError> {
         params.validate()?;
-        Ok(Tracker { params, seed, tracks: Vec::new(), next_uid: 1, next_id: 1, frames_seen: 0, generation: 0 })
+        Ok(Tracker {
+            params,
+            seed,
+            tracks: Vec::new(),
+            next_uid: 1,
+            next_id: 1,
+            frames_seen: 0,
+            generation: 0,
+            thumb: None,
+        })
     }
 
     /// The parameters in use.
@@ -203,6 +214,7 @@ impl Tracker {
         self.next_id = 1;
         self.frames_seen = 0;
         self.generation += 1;
+        self.thumb = None;
     }
 
     /// One frame on the calling thread.
@@ -308,6 +320,9 @@ impl Tracker {
         self.frames_seen += 1;
         let Prepared { mut predicted, mut plans, .. } = prepared;
         let (dets, rejected) = filter_detections(input.detections);
+        if let Some(w) = self.frame_motion(image.as_ref(), &dets, &predicted) {
+            warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
+        }
         if let Some(w) = self.camera_motion(&predicted, &dets) {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
@@ -409,6 +424,33 @@ impl Tracker {
 impl Tracker {
     /// The camera's motion from the last frame to this one (see the `camera` module), from
     /// the tracks confirmed and matched in the last frame.
+    /// The camera's motion since the last frame read from the pixels (`camera.from_frames`),
+    /// when it moves some corner of the frame by [`crate::frame_shift::DEADBAND`] or more;
+    /// keeps this frame's picture.
+    /// Targets are left out of the comparison: this frame's detections and every track's
+    /// prediction (a hidden target moves on its own too).
+    fn frame_motion(
+        &mut self,
+        image: Option<&ImageView<'_>>,
+        dets: &[Detection],
+        predicted: &[State],
+    ) -> Option<crate::camera::Warp> {
+        use crate::frame_shift::{motion, Thumb, DEADBAND};
+        let (Some(img), 1) = (image, self.params.camera.from_frames) else {
+            self.thumb = None;
+            return None;
+        };
+        let boxes: Vec<Bbox> = dets.iter().map(|d| d.bbox).chain(predicted.iter().map(Bbox::from_state)).collect();
+        let next = Thumb::new(img, &boxes);
+        let moved = self.thumb.as_ref().and_then(|prev| motion(prev, &next));
+        self.thumb = Some(next);
+        let w = moved?;
+        // How far the warp moves the frame's corners, the farthest.
+        let (fw, fh) = (img.width() as f64, img.height() as f64);
+        let reach = |d: f64, size: f64| d.abs().max(((w.s - 1.0) * size + d).abs());
+        (reach(w.du, fw).hypot(reach(w.dv, fh)) >= DEADBAND).then_some(w)
+    }
+
     fn camera_motion(&self, predicted: &[State], dets: &[Detection]) -> Option<crate::camera::Warp> {
         let min = self.params.camera.min_tracks as usize;
         if min == 0 {

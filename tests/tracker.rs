@@ -4,12 +4,16 @@
 
 use gentrack::eval::{evaluate_sequence, Benchmark, Metrics};
 use gentrack::mot::{format_results, parse_rows};
-use gentrack::sim::{generate, render, Scene, Sequence};
+use gentrack::sim::{generate, generate_with, render, CameraPath, Scene, Sequence};
 use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
 
 /// Tracks `seq` and returns the MOT result text; `frames` renders and passes every frame.
 fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool) -> String {
-    let mut t = Tracker::new(Params::for_variant(variant), seed).unwrap();
+    run_with(seq, Params::for_variant(variant), seed, threads, frames)
+}
+
+fn run_with(seq: &Sequence, params: Params, seed: u64, threads: usize, frames: bool) -> String {
+    let mut t = Tracker::new(params, seed).unwrap();
     let mut out = String::new();
     let mut buf = Vec::new();
     for (k, f) in seq.frames.iter().enumerate() {
@@ -76,6 +80,21 @@ fn accuracy_on_sim_barn_with_frames() {
     eprintln!("barn super with frames: {m:?}");
     assert!(m.hota >= BARN_HOTA - 3.0, "HOTA {}", m.hota);
     assert!(m.idf1 >= BARN_IDF1 - 3.0, "IDF1 {}", m.idf1);
+}
+
+/// A hand-held camera over the barn: with its twelve cows too few tracks agree on the camera's
+/// motion for the estimate from tracks, and every cow jumps at once; the shift read from the
+/// frames carries the tracks along (bench/README.md, "Camera motion").
+#[test]
+fn a_shaking_camera_is_followed_from_the_frames() {
+    let seq = generate_with(Scene::Barn, 150, 41, CameraPath::Shake);
+    let mut off = Params::default();
+    off.camera.from_frames = 0;
+    let with = score(&seq, &run_with(&seq, Params::default(), 0, 1, true));
+    let without = score(&seq, &run_with(&seq, off, 0, 1, true));
+    eprintln!("shaken barn, HOTA from frames {} / without {}", with.hota, without.hota);
+    assert!(with.hota > without.hota + 10.0, "{} vs {}", with.hota, without.hota);
+    assert!(with.idsw < without.idsw, "{} vs {}", with.idsw, without.idsw);
 }
 
 // Measured after the rules that failed leave-one-sequence-out were removed (size and report

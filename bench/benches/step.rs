@@ -3,7 +3,8 @@
 //! - `mot17_04/<variant>`: MOT17-04 public FRCNN detections, one thread, no frames (read from
 //!   ../shared/data when present, otherwise the group is skipped with a message).
 //! - `sim_crowd/<variant>`: the synthetic crowd scene (always available).
-//! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG.
+//! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG (and
+//!   `super_no_frame_shift`, the same without the camera's shift read from the frames).
 //! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500, 1000.
 //!
 //! `mot17_04`, `sim_crowd` and `targets` also time `bytetrack_trackforge`, the Rust ByteTrack of
@@ -85,8 +86,8 @@ fn sim(c: &mut Criterion) {
 fn frames_1080p(c: &mut Criterion) {
     let seq = generate(Scene::Crowd, 30, 2);
     let imgs = render_frames(&seq, seq.frames.len());
-    let run_on = |fan: &dyn Fn(&mut Tracker, &FrameInput) -> usize| {
-        let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
+    let run_params = |params: Params, fan: &dyn Fn(&mut Tracker, &FrameInput) -> usize| {
+        let mut t = Tracker::new(params, 0).unwrap();
         let mut n = 0;
         for (k, f) in seq.frames.iter().enumerate() {
             let image =
@@ -96,7 +97,12 @@ fn frames_1080p(c: &mut Criterion) {
         }
         n
     };
+    let run_on =
+        |fan: &dyn Fn(&mut Tracker, &FrameInput) -> usize| run_params(Params::for_variant(Variant::Super), fan);
     let run = |threads: usize| run_on(&|t, i| t.step_with(i, &Threads(threads)).tracks.len());
+    let mut still = Params::for_variant(Variant::Super);
+    still.camera.from_frames = 0;
+    let run_still = || run_params(still.clone(), &|t, i| t.step(i).tracks.len());
     let pool = Pool::new(2).unwrap();
     let run_pool = || run_on(&|t, i| t.step_with(i, &pool).tracks.len());
     assert!(run(1) > 300);
@@ -105,6 +111,8 @@ fn frames_1080p(c: &mut Criterion) {
     g.throughput(Throughput::Elements(seq.frames.len() as u64));
     g.sample_size(20);
     g.bench_function("super", |b| b.iter(|| black_box(run(1))));
+    // Without the camera's shift read from the frames (`camera.from_frames` 0): its cost.
+    g.bench_function("super_no_frame_shift", |b| b.iter(|| black_box(run_still())));
     // Two workers for the per-target sampling and PSO (the daemon's `threads = 2`).
     g.bench_function("super_threads2", |b| b.iter(|| black_box(run(2))));
     // The same two workers as a pool made once (what the daemon and `gentrack track` use).

@@ -1,7 +1,7 @@
 //! `gentrack sim`: synthetic sequences in MOTChallenge layout.
 
 use anyhow::{bail, Context, Result};
-use gentrack::sim::{generate, render, Scene};
+use gentrack::sim::{generate_with, render, CameraPath, Scene};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -22,13 +22,17 @@ pub struct Args {
     /// Also write rendered frames as img1/NNNNNN.png.
     #[arg(long)]
     render: bool,
+    /// How the camera moves: static, pan (a slow sweep), zoom (in and out by 15 %) or shake
+    /// (hand-held). Ground truth, detections and frames are all in the moving view.
+    #[arg(long, default_value = "static")]
+    camera: CameraPath,
 }
 
 pub fn run(a: Args) -> Result<()> {
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    let seq = generate(a.scene, a.frames, a.seed);
+    let seq = generate_with(a.scene, a.frames, a.seed, a.camera);
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let (mut gt, mut det) = (String::new(), String::new());
     for (k, f) in seq.frames.iter().enumerate() {
@@ -46,8 +50,12 @@ pub fn run(a: Args) -> Result<()> {
         Scene::Crowd => "crowd",
         Scene::Barn => "barn",
     };
+    let camera = match a.camera {
+        CameraPath::Static => String::new(),
+        c => format!("-{}", format!("{c:?}").to_lowercase()),
+    };
     let ini = format!(
-        "[Sequence]\nname=sim-{name}-{}\nimDir=img1\nframeRate={}\nseqLength={}\nimWidth={}\nimHeight={}\nimExt=.png\n",
+        "[Sequence]\nname=sim-{name}-{}{camera}\nimDir=img1\nframeRate={}\nseqLength={}\nimWidth={}\nimHeight={}\nimExt=.png\n",
         a.seed, seq.fps, a.frames, seq.width, seq.height
     );
     let w = |p: &str, s: &str| {

@@ -1,0 +1,347 @@
+//! The camera's motion from one frame to the next, read from the pixels: the estimate "from
+//! the frame itself" that complements the one from tracks and detections (`camera`). It needs
+//! no targets, so it also follows a pan, a zoom or a shake with few animals in view or all of
+//! them hidden.
+//!
+//! Each frame is reduced to a small grey picture ([`Thumb`], about 160 pixels across, every
+//! pixel the mean grey of its block, so fine texture does not alias). The whole-pixel shift
+//! that best lays the previous picture over this one is found coarse to fine: every shift
+//! within [`REACH`] pixels at a quarter of the picture's size, then one pixel either way at
+//! half and at full size. The cost is the mean squared grey difference over the background
+//! both pictures share: the boxes of each frame's detections and of the tracks' predictions
+//! are left out, since targets move on their own (in a crowd they cover a good part of the
+//! picture and pulled the shift 2-3 pixels their way), and differences beyond [`TRUNCATE`]
+//! (a target no box covers) are capped. Gauss-Newton steps on the same cost then give the
+//! fraction of a pixel and the scale (a zoom), the previous picture sampled bilinearly.
+
+use crate::appearance::ImageView;
+use crate::camera::{Warp, MAX_SCALE_STEP};
+use crate::geometry::Bbox;
+
+/// Width the picture is reduced to, in pixels (about; a whole number of frame pixels per
+/// picture pixel).
+pub const THUMB_WIDTH: usize = 160;
+/// Largest shift searched at the coarsest level, in its pixels (each is four picture pixels,
+/// 48 frame pixels of a 1080p frame: a reach of 190 frame pixels a frame).
+pub const REACH: i32 = 4;
+/// Grey-level difference beyond which two pixels are simply different (a target moved, not
+/// the background): about a tenth of the grey range.
+pub const TRUNCATE: f32 = 24.0;
+/// A motion that moves no corner of the frame by this many pixels is taken for a still
+/// camera: the estimate's own error on a still frame is a few tenths of a pixel.
+pub const DEADBAND: f64 = 0.5;
+/// Gauss-Newton steps at most for the fraction of a pixel.
+const REFINE_STEPS: usize = 4;
+/// Every this many rows of the frame are read into the picture.
+const ROW_STEP: usize = 1;
+/// Background the shifted pictures must share, as a share of the picture.
+const MIN_OVERLAP: f64 = 0.25;
+
+/// A frame as a small grey picture.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Thumb {
+    w: usize,
+    h: usize,
+    /// Frame pixels per picture pixel.
+    scale: f64,
+    px: Vec<f32>,
+    /// False where a target was (a detection's box): the shift is the background's.
+    background: Vec<bool>,
+}
+
+impl Thumb {
+    /// The picture of `img`, with the boxes of `targets` (this frame's detections) left out
+    /// of the comparison.
+    pub fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Thumb {
+        let step = img.width().div_ceil(THUMB_WIDTH).max(1);
+        let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
+        // Every pixel of every ROW_STEP-th row of a block, summed as bytes (R + G + B): a
+        // whole-pixel shift of the frame then always changes the picture, and the sums
+        // vectorise.
+        let bpp = img.format().bytes_per_pixel();
+        let rows: Vec<usize> = (0..step).step_by(ROW_STEP).collect();
+        let mut sums = vec![0u32; w];
+        let mut px = Vec::with_capacity(w * h);
+        for j in 0..h {
+            sums.fill(0);
+            for &r in &rows {
+                let row = img.row((j * step + r).min(img.height() - 1));
+                for (sum, block) in sums.iter_mut().zip(row.chunks_exact(step * bpp)) {
+                    *sum += block.iter().map(|&b| b as u32).sum::<u32>();
+                }
+            }
+            let norm = 1.0 / (rows.len() * step * bpp) as f32;
+            px.extend(sums.iter().map(|&s| s as f32 * norm));
+        }
+        let mut background = vec![true; w * h];
+        let s = step as f64;
+        // The picture's pixels a box touches, clamped to the picture (a box may reach out of
+        // the frame, or lie wholly outside it).
+        let span = |lo: f64, hi: f64, n: usize| {
+            let lo = (lo / s).floor().clamp(0.0, n as f64) as usize;
+            (lo, ((hi / s).ceil().clamp(0.0, n as f64) as usize).max(lo))
+        };
+        for b in targets {
+            let (x0, x1) = span(b.u - b.w / 2.0, b.u + b.w / 2.0, w);
+            let (y0, y1) = span(b.v - b.h / 2.0, b.v + b.h / 2.0, h);
+            for y in y0..y1 {
+                background[y * w + x0..y * w + x1].fill(false);
+            }
+        }
+        Thumb { w, h, scale: s, px, background }
+    }
+
+    /// Half the size, each pixel the mean of a 2 x 2 block, background where all four are.
+    fn half(&self) -> Thumb {
+        let (w, h) = ((self.w / 2).max(1), (self.h / 2).max(1));
+        let at = |x: usize, y: usize| y.min(self.h - 1) * self.w + x.min(self.w - 1);
+        let blocks = || {
+            (0..h).flat_map(|j| {
+                (0..w).map(move |i| [(2 * i, 2 * j), (2 * i + 1, 2 * j), (2 * i, 2 * j + 1), (2 * i + 1, 2 * j + 1)])
+            })
+        };
+        let px = blocks().map(|b| b.iter().map(|&(x, y)| self.px[at(x, y)]).sum::<f32>() / 4.0).collect();
+        let background = blocks().map(|b| b.iter().all(|&(x, y)| self.background[at(x, y)])).collect();
+        Thumb { w, h, scale: self.scale * 2.0, px, background }
+    }
+
+    /// Mean truncated difference between `next` and this picture moved by (dx, dy) pixels,
+    /// over the background both share; `None` when too little of it overlaps.
+    fn cost(&self, next: &Thumb, dx: i32, dy: i32) -> Option<f64> {
+        let (w, h) = (self.w as i32, self.h as i32);
+        let (x0, x1) = (dx.max(0), (w + dx).min(w));
+        let (y0, y1) = (dy.max(0), (h + dy).min(h));
+        if x1 <= x0 || y1 <= y0 {
+            return None;
+        }
+        let (mut sum, mut n) = (0.0f64, 0usize);
+        for y in y0..y1 {
+            let from = ((y - dy) * w + x0 - dx) as usize..((y - dy) * w + x1 - dx) as usize;
+            let to = (y * w + x0) as usize..(y * w + x1) as usize;
+            let (a, am) = (&self.px[from.clone()], &self.background[from]);
+            let (b, bm) = (&next.px[to.clone()], &next.background[to]);
+            let mut row = 0.0f32;
+            for i in 0..a.len() {
+                if am[i] && bm[i] {
+                    row += ((a[i] - b[i]) * (a[i] - b[i])).min(TRUNCATE * TRUNCATE);
+                    n += 1;
+                }
+            }
+            sum += row as f64;
+        }
+        (n as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n as f64)
+    }
+}
+
+/// The camera's motion from `prev` to `next` in frame pixels: a point at (x, y) of the
+/// previous frame is at (s x + du, s y + dv) in this one. `None` when the pictures differ in
+/// size, no shift within reach overlaps them enough, or the fit finds no clear answer.
+pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
+    if (prev.w, prev.h, prev.scale) != (next.w, next.h, next.scale) {
+        return None;
+    }
+    let levels = [(prev.clone(), next.clone()), (prev.half(), next.half())];
+    let quarter = (levels[1].0.half(), levels[1].1.half());
+    // Coarsest: every whole shift within reach; ties go to the smaller shift, then row order.
+    let mut best: Option<(f64, i32, i32)> = None;
+    for dy in -REACH..=REACH {
+        for dx in -REACH..=REACH {
+            if let Some(c) = quarter.0.cost(&quarter.1, dx, dy) {
+                let better =
+                    best.map_or(true, |(bc, bx, by)| c < bc || (c == bc && dx.abs() + dy.abs() < bx.abs() + by.abs()));
+                if better {
+                    best = Some((c, dx, dy));
+                }
+            }
+        }
+    }
+    let (_, mut dx, mut dy) = best?;
+    // Finer levels: double, then the best of the 3 x 3 around it.
+    for (a, b) in levels.iter().rev() {
+        let (cx, cy) = (2 * dx, 2 * dy);
+        let mut here: Option<(f64, i32, i32)> = None;
+        for oy in -1..=1 {
+            for ox in -1..=1 {
+                if let Some(c) = a.cost(b, cx + ox, cy + oy) {
+                    if here.map_or(true, |(hc, _, _)| c < hc) {
+                        here = Some((c, cx + ox, cy + oy));
+                    }
+                }
+            }
+        }
+        (_, dx, dy) = here?;
+    }
+    // Then Gauss-Newton steps on the squared difference for the fraction of a pixel and the
+    // scale, the previous picture sampled bilinearly (a fit of the cost curve between whole
+    // pixels locks onto them: its shape depends on the texture).
+    let (s, fx, fy) = levels[0].0.refine(&levels[0].1, dx as f64, dy as f64)?;
+    // From picture to frame pixels: picture pixel i covers frame pixels [i, i + 1) x scale,
+    // and the fit is about the picture's centre.
+    let (cx, cy) = (prev.w as f64 / 2.0 + 0.5, prev.h as f64 / 2.0 + 0.5);
+    Some(Warp { s, du: prev.scale * ((1.0 - s) * cx + fx), dv: prev.scale * ((1.0 - s) * cy + fy) })
+}
+
+impl Thumb {
+    /// Bilinear value at (x, y), `None` outside or off the background.
+    fn sample(&self, x: f64, y: f64) -> Option<f32> {
+        if x < 0.0 || y < 0.0 || x > (self.w - 1) as f64 || y > (self.h - 1) as f64 {
+            return None;
+        }
+        let (x0, y0) = ((x as usize).min(self.w.saturating_sub(2)), (y as usize).min(self.h.saturating_sub(2)));
+        let (x1, y1) = ((x0 + 1).min(self.w - 1), (y0 + 1).min(self.h - 1));
+        let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+        let at = |i: usize, j: usize| j * self.w + i;
+        if ![at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)].iter().all(|&k| self.background[k]) {
+            return None;
+        }
+        let top = self.px[at(x0, y0)] * (1.0 - ax) + self.px[at(x1, y0)] * ax;
+        let bottom = self.px[at(x0, y1)] * (1.0 - ax) + self.px[at(x1, y1)] * ax;
+        Some(top * (1.0 - ay) + bottom * ay)
+    }
+
+    /// The motion from this picture to `next`, from the whole-pixel shift (dx, dy): a point
+    /// x of this picture is at c + s (x - c) + (fx, fy) in `next`, c the centre. A few
+    /// Gauss-Newton steps, each pixel's gradient taken from `next`; `None` when the scale
+    /// comes out beyond [`MAX_SCALE_STEP`] (texture too poor to tell).
+    fn refine(&self, next: &Thumb, dx: f64, dy: f64) -> Option<(f64, f64, f64)> {
+        let (cx, cy) = (self.w as f64 / 2.0, self.h as f64 / 2.0);
+        let (mut s, mut fx, mut fy) = (1.0f64, dx, dy);
+        for _ in 0..REFINE_STEPS {
+            let mut h = [[0.0f64; 3]; 3];
+            let mut g = [0.0f64; 3];
+            for y in 1..next.h.saturating_sub(1) {
+                for x in 1..next.w - 1 {
+                    let k = y * next.w + x;
+                    let m = &next.background;
+                    if !(m[k] && m[k - 1] && m[k + 1] && m[k - next.w] && m[k + next.w]) {
+                        continue;
+                    }
+                    let (rx, ry) = (x as f64 - cx, y as f64 - cy);
+                    let Some(p) = self.sample(cx + (rx - fx) / s, cy + (ry - fy) / s) else { continue };
+                    let e = p - next.px[k];
+                    if e.abs() > TRUNCATE {
+                        continue;
+                    }
+                    let gx = 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64;
+                    let gy = 0.5 * (next.px[k + next.w] - next.px[k - next.w]) as f64;
+                    // next(x) = prev(c + (x - c - f) / s): a larger f or s moves prev's
+                    // content outwards, so the residual prev(..) - next(x) falls by the
+                    // gradient times the step (for the scale, times the distance from c).
+                    let j = [gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s];
+                    for a in 0..3 {
+                        g[a] += j[a] * e as f64;
+                        for b in 0..3 {
+                            h[a][b] += j[a] * j[b];
+                        }
+                    }
+                }
+            }
+            let step = solve3(&h, &g)?;
+            fx += step[0].clamp(-1.0, 1.0);
+            fy += step[1].clamp(-1.0, 1.0);
+            s *= 1.0 + step[2].clamp(-MAX_SCALE_STEP, MAX_SCALE_STEP);
+            if step[0].abs() < 0.01 && step[1].abs() < 0.01 && step[2].abs() < 1e-4 {
+                break;
+            }
+        }
+        ((s - 1.0).abs() <= MAX_SCALE_STEP).then_some((s, fx, fy))
+    }
+}
+
+/// x with h x = g, for a symmetric 3 x 3 h (Cramer's rule); `None` when h is near singular.
+fn solve3(h: &[[f64; 3]; 3], g: &[f64; 3]) -> Option<[f64; 3]> {
+    let det = |m: &[[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let d = det(h);
+    let scale = h[0][0] * h[1][1] * h[2][2];
+    // Also refuses NaN (no texture at all gives zeros).
+    if d.is_nan() || d.abs() <= 1e-12 * scale.abs() || scale == 0.0 {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (c, xc) in x.iter_mut().enumerate() {
+        let mut m = *h;
+        for r in 0..3 {
+            m[r][c] = g[r];
+        }
+        *xc = det(&m) / d;
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::appearance::PixelFormat;
+    use crate::sim::{generate_with, render, CameraPath, Scene};
+
+    fn thumb(buf: &[u8], w: usize, h: usize, targets: &[Bbox]) -> Thumb {
+        Thumb::new(&ImageView::new(buf, w, h, w * 3, PixelFormat::Rgb8).unwrap(), targets)
+    }
+
+    fn boxes(f: &crate::sim::SimFrame) -> Vec<Bbox> {
+        f.detections.iter().map(|d| d.bbox).collect()
+    }
+
+    /// Where the estimate and the truth move the frame's centre, and the estimated and true
+    /// scale, from frame k - 1 to k.
+    fn centre_moves(seq: &crate::sim::Sequence, k: usize) -> ((f64, f64), (f64, f64), (f64, f64)) {
+        let (w, h) = (seq.width, seq.height);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        render(seq, k - 1, &mut a);
+        render(seq, k, &mut b);
+        let m = motion(&thumb(&a, w, h, &boxes(&seq.frames[k - 1])), &thumb(&b, w, h, &boxes(&seq.frames[k]))).unwrap();
+        let (cx, cy) = (w as f64 / 2.0, h as f64 / 2.0);
+        let (v0, v1) = (seq.views[k - 1], seq.views[k]);
+        ((m.s * cx + m.du - cx, m.s * cy + m.dv - cy), (v1.du - v0.du, v1.dv - v0.dv), (m.s, v1.s / v0.s))
+    }
+
+    #[test]
+    fn follows_a_rendered_pan_shake_and_zoom() {
+        for camera in [CameraPath::Pan, CameraPath::Shake, CameraPath::Zoom] {
+            let seq = generate_with(Scene::Barn, 12, 3, camera);
+            for k in 1..seq.frames.len() {
+                let ((du, dv), (tu, tv), (s, ts)) = centre_moves(&seq, k);
+                // Within a quarter of a picture pixel (8 frame pixels here); the scale within
+                // a pixel at the frame's edge.
+                assert!((du - tu).abs() < 2.0 && (dv - tv).abs() < 2.0, "{camera:?} frame {k}: {du},{dv} vs {tu},{tv}");
+                assert!((s - ts).abs() < 1.0 / 640.0, "{camera:?} frame {k}: scale {s} vs {ts}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_still_camera_does_not_move() {
+        let seq = generate_with(Scene::Crowd, 3, 4, CameraPath::Static);
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        render(&seq, 0, &mut a);
+        render(&seq, 2, &mut b);
+        let (w, h) = (seq.width, seq.height);
+        let m = motion(&thumb(&a, w, h, &boxes(&seq.frames[0])), &thumb(&b, w, h, &boxes(&seq.frames[2]))).unwrap();
+        assert!(m.du.abs() < 1.0 && m.dv.abs() < 1.0 && (m.s - 1.0).abs() < 1e-3, "{m:?}");
+    }
+
+    #[test]
+    fn boxes_out_of_the_frame_are_fine() {
+        let a = vec![100u8; 64 * 48 * 3];
+        let far = [Bbox::from_tlwh(500.0, -300.0, 40.0, 40.0), Bbox::from_tlwh(60.0, 40.0, 1e6, 1e6)];
+        let t = thumb(&a, 64, 48, &far);
+        assert!(t.background.iter().any(|&b| !b));
+        let nan = [Bbox { u: f64::NAN, v: 1.0, w: 2.0, h: 2.0 }];
+        assert_eq!(thumb(&a, 64, 48, &nan).background.iter().filter(|&&b| !b).count(), 0);
+    }
+
+    #[test]
+    fn pictures_of_other_sizes_do_not_compare() {
+        let a = vec![100u8; 64 * 48 * 3];
+        let b = vec![100u8; 96 * 48 * 3];
+        assert_eq!(motion(&thumb(&a, 64, 48, &[]), &thumb(&b, 96, 48, &[])), None);
+        // Pictures smaller than the search reach: no overlap at most shifts, never a panic.
+        for (w, h) in [(1, 1), (3, 2), (9, 1)] {
+            let c = vec![7u8; w * h * 3];
+            let _ = motion(&thumb(&c, w, h, &[]), &thumb(&c, w, h, &[]));
+        }
+    }
+}
