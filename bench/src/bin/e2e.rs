@@ -14,6 +14,12 @@
 //!
 //! With --pipeline each camera's stages run on their own threads (`DaemonConfig::pipeline`).
 //!
+//! With --floor no daemon runs: per camera a bare relay thread, with its own node, takes each
+//! detection list off the same service with the same WaitSet wake-up and republishes its
+//! header as an empty track list on the same tracks service, so the subscriber's e2e is the
+//! floor of this machine's IPC under the same layout, QoS and pacing (`bench/scripts/floor.sh`
+//! alternates it with the daemon).
+//!
 //! The detections are the synthetic crowd scene (22 walking people). With --frames every list
 //! is preceded by a 1920x1080 RGB frame: 30 rendered frames are reused in turn, written into
 //! the loaned shared-memory sample before the capture stamp is taken, as a camera that writes
@@ -50,6 +56,7 @@ fn main() {
     let spin_us: u64 =
         get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(gentrackd::DEFAULT_SPIN.as_micros() as u64);
     let pipeline = args.iter().any(|a| a == "--pipeline");
+    let floor = args.iter().any(|a| a == "--floor");
     let threads: usize = get("--threads").map(|v| v.parse().unwrap()).unwrap_or(1);
     let inference = Duration::from_micros(get("--inference-us").map(|v| v.parse().unwrap()).unwrap_or(0));
     let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
@@ -89,8 +96,20 @@ fn main() {
         .collect();
     let stop = Arc::new(AtomicBool::new(false));
     let daemon = {
-        let (cfgs, stop) = (cfgs.clone(), stop.clone());
-        std::thread::spawn(move || run_all(&cfgs, &stop).unwrap())
+        let (cfgs, stop, prefix) = (cfgs.clone(), stop.clone(), prefix.clone());
+        std::thread::spawn(move || {
+            if !floor {
+                return run_all(&cfgs, &stop).unwrap();
+            }
+            let relays: Vec<_> = (0..cameras)
+                .map(|c| {
+                    let (prefix, stop) = (prefix.clone(), stop.clone());
+                    std::thread::spawn(move || relay(&prefix, &format!("cam{c}"), &stop))
+                })
+                .collect();
+            relays.into_iter().for_each(|r| r.join().unwrap());
+            Vec::new()
+        })
     };
     let taps: Vec<_> = (0..cameras)
         .map(|c| {
@@ -161,7 +180,13 @@ fn main() {
     println!("| stages | cameras | frames | fps | sent | received | tracked | gaps | no-frame | daemon e2e p50 | p99 | ingest p50 | p99 | daemon step p50 | p99 | ahead p50 | whole step at fps p50 | p99 | subscriber p50 | p99 | p99.9 | max | offline step p50 | p99 | queue p50 | p99 | publish p50 | p99 |");
     println!(
         "| {} | {cameras} | {} | {fps} | {} | {received} | {tracked} | {gaps} | {missing} | {d50:.0} | {d99:.0} | {i50:.0} | {i99:.0} | {s50:.0} | {s99:.0} | {p50:.0} | {f50:.0} | {f99:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {:.0} | {q50:.0} | {q99:.0} | {u50:.0} | {u99:.0} |",
-        if pipeline { "pipelined" } else { "inline" },
+        if floor {
+            "floor (bare relay)"
+        } else if pipeline {
+            "pipelined"
+        } else {
+            "inline"
+        },
         if with_frames { "1920x1080 RGB" } else { "none" },
         lists * cameras,
         us(&e2e, 0.5),
@@ -175,6 +200,37 @@ fn main() {
 
 fn node(prefix: &str) -> Node<ipc::Service> {
     wire::create_node::<ipc::Service>(prefix).unwrap()
+}
+
+/// The floor's relay: every detection list of `camera` republished at once as an empty track
+/// list with its capture stamp, woken by the same WaitSet as the daemon, until `stop`.
+fn relay(prefix: &str, camera: &str, stop: &AtomicBool) {
+    let node = node(prefix);
+    let svc = wire::Services::open(&node, camera).unwrap();
+    let sub = svc.detections.subscriber_builder().create().unwrap();
+    let listener = svc.detections_event.listener_builder().create().unwrap();
+    let publisher = svc.tracks.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
+    let notifier = svc.tracks_event.notifier_builder().create().unwrap();
+    let ws = WaitSetBuilder::new().create::<ipc::Service>().unwrap();
+    let g = ws.attach_notification(&listener).unwrap();
+    let mut sequence = 0;
+    while !stop.load(Ordering::Relaxed) {
+        wire::wait_and_drain(&ws, &[(&listener, &g)], Duration::from_millis(100)).unwrap();
+        while let Some(d) = sub.receive().unwrap() {
+            let h = *d.user_header();
+            sequence += 1;
+            let mut s = publisher.loan_slice_uninit(0).unwrap().write_from_fn(|_| wire::WireTrack::default());
+            *s.user_header_mut() = wire::TrackListHeader {
+                frame_id: h.frame_id,
+                capture_ns: h.capture_ns,
+                publish_ns: wire::monotonic_ns(),
+                sequence,
+                stream_epoch: 1,
+            };
+            s.send().unwrap();
+            notifier.notify().unwrap();
+        }
+    }
 }
 
 fn tap(prefix: &str, camera: &str, lists: usize) -> (Histogram<u64>, usize, u64) {
