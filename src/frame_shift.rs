@@ -11,8 +11,8 @@
 //! both pictures share: the boxes of each frame's detections and of the tracks' predictions
 //! are left out, since targets move on their own (in a crowd they cover a good part of the
 //! picture and pulled the shift 2-3 pixels their way), and differences beyond [`TRUNCATE`]
-//! (a target no box covers) are capped. Gauss-Newton steps on the same cost then give the
-//! fraction of a pixel and the scale (a zoom), the previous picture sampled bilinearly.
+//! (a target no box covers) are capped. Gauss-Newton steps on the same cost at full size then
+//! give the fraction of a pixel and the scale (a zoom), the previous picture sampled bilinearly.
 
 use crate::appearance::ImageView;
 use crate::camera::{Warp, MAX_SCALE_STEP};
@@ -30,16 +30,22 @@ pub const TRUNCATE: f32 = 24.0;
 /// A motion that moves no corner of the frame by this many pixels is taken for a still
 /// camera: the estimate's own error on a still frame is a few tenths of a pixel.
 pub const DEADBAND: f64 = 0.5;
+/// Every this many rows of the frame are read into the picture (see `Level::new`).
+const ROW_STEP: usize = 1;
 /// Gauss-Newton steps at most for the fraction of a pixel.
 const REFINE_STEPS: usize = 4;
-/// Every this many rows of the frame are read into the picture.
-const ROW_STEP: usize = 1;
 /// Background the shifted pictures must share, as a share of the picture.
 const MIN_OVERLAP: f64 = 0.25;
 
-/// A frame as a small grey picture.
+/// A frame as a small grey picture, at full, half and quarter size.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Thumb {
+    levels: [Level; 3],
+}
+
+/// One size of a [`Thumb`].
+#[derive(Debug, Clone, PartialEq)]
+struct Level {
     w: usize,
     h: usize,
     /// Frame pixels per picture pixel.
@@ -47,31 +53,45 @@ pub struct Thumb {
     px: Vec<f32>,
     /// False where a target was (a detection's box): the shift is the background's.
     background: Vec<bool>,
+    /// The same as 1 and 0, for the cost's sums.
+    weight: Vec<f32>,
 }
 
 impl Thumb {
     /// The picture of `img`, with the boxes of `targets` (this frame's detections) left out
     /// of the comparison.
     pub fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Thumb {
+        let full = Level::new(img, targets);
+        let half = full.half();
+        let quarter = half.half();
+        Thumb { levels: [full, half, quarter] }
+    }
+}
+
+impl Level {
+    fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Level {
         let step = img.width().div_ceil(THUMB_WIDTH).max(1);
         let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
         // Every pixel of every ROW_STEP-th row of a block, summed as bytes (R + G + B): a
-        // whole-pixel shift of the frame then always changes the picture, and the sums
-        // vectorise.
+        // whole-pixel shift across the frame always changes the picture (with every third row
+        // the zoom's scale came out worse: held-out zoomed sims 82.48 -> 81.50). The rows of
+        // a block are added up first, byte by byte in 16 bits (which vectorises), then each
+        // block's share of that sum.
         let bpp = img.format().bytes_per_pixel();
-        let rows: Vec<usize> = (0..step).step_by(ROW_STEP).collect();
-        let mut sums = vec![0u32; w];
+        let span = w * step * bpp;
+        // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips more).
+        let row_step = ROW_STEP.max(step.div_ceil(256));
+        let rows = step.div_ceil(row_step);
+        let mut column = vec![0u16; span];
         let mut px = Vec::with_capacity(w * h);
+        let norm = 1.0 / (rows * step * bpp) as f32;
         for j in 0..h {
-            sums.fill(0);
-            for &r in &rows {
-                let row = img.row((j * step + r).min(img.height() - 1));
-                for (sum, block) in sums.iter_mut().zip(row.chunks_exact(step * bpp)) {
-                    *sum += block.iter().map(|&b| b as u32).sum::<u32>();
-                }
+            column.fill(0);
+            for r in (0..step).step_by(row_step) {
+                let row = &img.row((j * step + r).min(img.height() - 1))[..span];
+                column.iter_mut().zip(row).for_each(|(c, &b)| *c += b as u16);
             }
-            let norm = 1.0 / (rows.len() * step * bpp) as f32;
-            px.extend(sums.iter().map(|&s| s as f32 * norm));
+            px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
         }
         let mut background = vec![true; w * h];
         let s = step as f64;
@@ -88,11 +108,16 @@ impl Thumb {
                 background[y * w + x0..y * w + x1].fill(false);
             }
         }
-        Thumb { w, h, scale: s, px, background }
+        Level::with(w, h, s, px, background)
+    }
+
+    fn with(w: usize, h: usize, scale: f64, px: Vec<f32>, background: Vec<bool>) -> Level {
+        let weight = background.iter().map(|&b| b as u8 as f32).collect();
+        Level { w, h, scale, px, background, weight }
     }
 
     /// Half the size, each pixel the mean of a 2 x 2 block, background where all four are.
-    fn half(&self) -> Thumb {
+    fn half(&self) -> Level {
         let (w, h) = ((self.w / 2).max(1), (self.h / 2).max(1));
         let at = |x: usize, y: usize| y.min(self.h - 1) * self.w + x.min(self.w - 1);
         let blocks = || {
@@ -102,34 +127,45 @@ impl Thumb {
         };
         let px = blocks().map(|b| b.iter().map(|&(x, y)| self.px[at(x, y)]).sum::<f32>() / 4.0).collect();
         let background = blocks().map(|b| b.iter().all(|&(x, y)| self.background[at(x, y)])).collect();
-        Thumb { w, h, scale: self.scale * 2.0, px, background }
+        Level::with(w, h, self.scale * 2.0, px, background)
     }
 
     /// Mean truncated difference between `next` and this picture moved by (dx, dy) pixels,
-    /// over the background both share; `None` when too little of it overlaps.
-    fn cost(&self, next: &Thumb, dx: i32, dy: i32) -> Option<f64> {
+    /// over the background both share in every `rows`-th row; `None` when too little of it
+    /// overlaps.
+    fn cost(&self, next: &Level, dx: i32, dy: i32, rows: usize) -> Option<f64> {
         let (w, h) = (self.w as i32, self.h as i32);
         let (x0, x1) = (dx.max(0), (w + dx).min(w));
         let (y0, y1) = (dy.max(0), (h + dy).min(h));
         if x1 <= x0 || y1 <= y0 {
             return None;
         }
-        let (mut sum, mut n) = (0.0f64, 0usize);
-        for y in y0..y1 {
+        // Eight running sums side by side (and the count the same way), so the loop
+        // vectorises; 0/1 weights in place of a branch.
+        const LANES: usize = 8;
+        let (mut sum, mut count) = ([0.0f32; LANES], [0.0f32; LANES]);
+        let mut add = |a: &[f32], am: &[f32], b: &[f32], bm: &[f32]| {
+            for k in 0..a.len() {
+                let m = am[k] * bm[k];
+                let d = a[k] - b[k];
+                sum[k % LANES] += m * (d * d).min(TRUNCATE * TRUNCATE);
+                count[k % LANES] += m;
+            }
+        };
+        for y in (y0..y1).step_by(rows) {
             let from = ((y - dy) * w + x0 - dx) as usize..((y - dy) * w + x1 - dx) as usize;
             let to = (y * w + x0) as usize..(y * w + x1) as usize;
-            let (a, am) = (&self.px[from.clone()], &self.background[from]);
-            let (b, bm) = (&next.px[to.clone()], &next.background[to]);
-            let mut row = 0.0f32;
-            for i in 0..a.len() {
-                if am[i] && bm[i] {
-                    row += ((a[i] - b[i]) * (a[i] - b[i])).min(TRUNCATE * TRUNCATE);
-                    n += 1;
-                }
+            let whole = (from.len() / LANES) * LANES;
+            let (a, am) = (&self.px[from.clone()], &self.weight[from]);
+            let (b, bm) = (&next.px[to.clone()], &next.weight[to]);
+            for c in (0..whole).step_by(LANES) {
+                add(&a[c..c + LANES], &am[c..c + LANES], &b[c..c + LANES], &bm[c..c + LANES]);
             }
-            sum += row as f64;
+            add(&a[whole..], &am[whole..], &b[whole..], &bm[whole..]);
         }
-        (n as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n as f64)
+        let n = count.iter().map(|&c| c as f64).sum::<f64>();
+        let sum = sum.iter().map(|&c| c as f64).sum::<f64>();
+        (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
     }
 }
 
@@ -137,16 +173,17 @@ impl Thumb {
 /// previous frame is at (s x + du, s y + dv) in this one. `None` when the pictures differ in
 /// size, no shift within reach overlaps them enough, or the fit finds no clear answer.
 pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
-    if (prev.w, prev.h, prev.scale) != (next.w, next.h, next.scale) {
+    let [pf, ph, pq] = &prev.levels;
+    let [nf, nh, nq] = &next.levels;
+    if (pf.w, pf.h, pf.scale) != (nf.w, nf.h, nf.scale) {
         return None;
     }
-    let levels = [(prev.clone(), next.clone()), (prev.half(), next.half())];
-    let quarter = (levels[1].0.half(), levels[1].1.half());
+    let quarter = (pq, nq);
     // Coarsest: every whole shift within reach; ties go to the smaller shift, then row order.
     let mut best: Option<(f64, i32, i32)> = None;
     for dy in -REACH..=REACH {
         for dx in -REACH..=REACH {
-            if let Some(c) = quarter.0.cost(&quarter.1, dx, dy) {
+            if let Some(c) = quarter.0.cost(quarter.1, dx, dy, 1) {
                 let better =
                     best.map_or(true, |(bc, bx, by)| c < bc || (c == bc && dx.abs() + dy.abs() < bx.abs() + by.abs()));
                 if better {
@@ -156,32 +193,32 @@ pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
         }
     }
     let (_, mut dx, mut dy) = best?;
-    // Finer levels: double, then the best of the 3 x 3 around it.
-    for (a, b) in levels.iter().rev() {
-        let (cx, cy) = (2 * dx, 2 * dy);
+    // Finer sizes: double, then the best of the 3 x 3 around it.
+    // At full size every other row is enough to choose among nine shifts.
+    for (a, b, rows) in [(ph, nh, 1), (pf, nf, 2)] {
         let mut here: Option<(f64, i32, i32)> = None;
         for oy in -1..=1 {
             for ox in -1..=1 {
-                if let Some(c) = a.cost(b, cx + ox, cy + oy) {
+                if let Some(c) = a.cost(b, 2 * dx + ox, 2 * dy + oy, rows) {
                     if here.map_or(true, |(hc, _, _)| c < hc) {
-                        here = Some((c, cx + ox, cy + oy));
+                        here = Some((c, 2 * dx + ox, 2 * dy + oy));
                     }
                 }
             }
         }
         (_, dx, dy) = here?;
     }
-    // Then Gauss-Newton steps on the squared difference for the fraction of a pixel and the
-    // scale, the previous picture sampled bilinearly (a fit of the cost curve between whole
-    // pixels locks onto them: its shape depends on the texture).
-    let (s, fx, fy) = levels[0].0.refine(&levels[0].1, dx as f64, dy as f64)?;
+    // Then Gauss-Newton steps on the squared difference at full size for the fraction of a
+    // pixel and the scale, the previous picture sampled bilinearly (a fit of the cost curve
+    // between whole pixels locks onto them: its shape depends on the texture).
+    let (s, fx, fy) = pf.refine(nf, dx as f64, dy as f64)?;
     // From picture to frame pixels: picture pixel i covers frame pixels [i, i + 1) x scale,
     // and the fit is about the picture's centre.
-    let (cx, cy) = (prev.w as f64 / 2.0 + 0.5, prev.h as f64 / 2.0 + 0.5);
-    Some(Warp { s, du: prev.scale * ((1.0 - s) * cx + fx), dv: prev.scale * ((1.0 - s) * cy + fy) })
+    let (cx, cy) = (pf.w as f64 / 2.0 + 0.5, pf.h as f64 / 2.0 + 0.5);
+    Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
 }
 
-impl Thumb {
+impl Level {
     /// Bilinear value at (x, y), `None` outside or off the background.
     fn sample(&self, x: f64, y: f64) -> Option<f32> {
         if x < 0.0 || y < 0.0 || x > (self.w - 1) as f64 || y > (self.h - 1) as f64 {
@@ -203,7 +240,7 @@ impl Thumb {
     /// x of this picture is at c + s (x - c) + (fx, fy) in `next`, c the centre. A few
     /// Gauss-Newton steps, each pixel's gradient taken from `next`; `None` when the scale
     /// comes out beyond [`MAX_SCALE_STEP`] (texture too poor to tell).
-    fn refine(&self, next: &Thumb, dx: f64, dy: f64) -> Option<(f64, f64, f64)> {
+    fn refine(&self, next: &Level, dx: f64, dy: f64) -> Option<(f64, f64, f64)> {
         let (cx, cy) = (self.w as f64 / 2.0, self.h as f64 / 2.0);
         let (mut s, mut fx, mut fy) = (1.0f64, dx, dy);
         for _ in 0..REFINE_STEPS {
@@ -328,9 +365,9 @@ mod tests {
         let a = vec![100u8; 64 * 48 * 3];
         let far = [Bbox::from_tlwh(500.0, -300.0, 40.0, 40.0), Bbox::from_tlwh(60.0, 40.0, 1e6, 1e6)];
         let t = thumb(&a, 64, 48, &far);
-        assert!(t.background.iter().any(|&b| !b));
+        assert!(t.levels[0].background.iter().any(|&b| !b));
         let nan = [Bbox { u: f64::NAN, v: 1.0, w: 2.0, h: 2.0 }];
-        assert_eq!(thumb(&a, 64, 48, &nan).background.iter().filter(|&&b| !b).count(), 0);
+        assert_eq!(thumb(&a, 64, 48, &nan).levels[0].background.iter().filter(|&&b| !b).count(), 0);
     }
 
     #[test]
