@@ -3,8 +3,7 @@
 //! peer on its own thread with its own node.
 //!
 //! usage: e2e [--cameras N] [--frames] [--inference-us US] [--fps F] [--lists K] [--variant V] [--spin-us US]
-//!            [--threads N] [--pipeline]
-//!            [--soak-every SECS]
+//!            [--threads N] [--pipeline] [--floor] [--soak-every SECS]   (`e2e --help`)
 //!
 //! With --inference-us each detection list follows its frame after that long, as a detector's
 //! inference would (the list carries the frame's capture stamp, so e2e includes that wait).
@@ -46,20 +45,50 @@ fn us(h: &Histogram<u64>, q: f64) -> f64 {
     h.value_at_quantile(q) as f64 / 1000.0
 }
 
+#[derive(clap::Parser)]
+#[command(about = "End-to-end latency: replay -> gentrackd -> subscriber over iceoryx2 (or the bare relay's floor)")]
+struct Args {
+    /// Cameras, each with its own detector, daemon camera and subscriber.
+    #[arg(long, default_value_t = 1)]
+    cameras: usize,
+    /// Precede every list by a 1920x1080 RGB frame.
+    #[arg(long)]
+    frames: bool,
+    /// Lists per second of each detector.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+    /// Lists per camera.
+    #[arg(long, default_value_t = 600)]
+    lists: usize,
+    /// The daemon's spin before it sleeps, microseconds (default: gentrackd's).
+    #[arg(long)]
+    spin_us: Option<u64>,
+    /// Each camera's stages on their own threads.
+    #[arg(long)]
+    pipeline: bool,
+    /// A bare relay in the daemon's place: the floor.
+    #[arg(long)]
+    floor: bool,
+    /// Workers for sampling and PSO.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Wait between a frame and its detections, microseconds (a detector's inference).
+    #[arg(long, default_value_t = 0)]
+    inference_us: u64,
+    /// simple, strengthen or super.
+    #[arg(long, default_value = "super")]
+    variant: Variant,
+    /// Print resident memory and shared-memory files every this many seconds.
+    #[arg(long)]
+    soak_every: Option<u64>,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let get = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
-    let cameras: usize = get("--cameras").map(|v| v.parse().unwrap()).unwrap_or(1);
-    let with_frames = args.iter().any(|a| a == "--frames");
-    let fps: f64 = get("--fps").map(|v| v.parse().unwrap()).unwrap_or(30.0);
-    let lists: usize = get("--lists").map(|v| v.parse().unwrap()).unwrap_or(600);
-    let spin_us: u64 =
-        get("--spin-us").map(|v| v.parse().unwrap()).unwrap_or(gentrackd::DEFAULT_SPIN.as_micros() as u64);
-    let pipeline = args.iter().any(|a| a == "--pipeline");
-    let floor = args.iter().any(|a| a == "--floor");
-    let threads: usize = get("--threads").map(|v| v.parse().unwrap()).unwrap_or(1);
-    let inference = Duration::from_micros(get("--inference-us").map(|v| v.parse().unwrap()).unwrap_or(0));
-    let variant: Variant = get("--variant").map(|v| v.parse().unwrap()).unwrap_or(Variant::Super);
+    let a = <Args as clap::Parser>::parse();
+    let (cameras, with_frames, fps, lists, pipeline, floor, threads, variant) =
+        (a.cameras, a.frames, a.fps, a.lists, a.pipeline, a.floor, a.threads, a.variant);
+    let spin_us = a.spin_us.unwrap_or(gentrackd::DEFAULT_SPIN.as_micros() as u64);
+    let inference = Duration::from_micros(a.inference_us);
     let prefix = format!("gte2e{}_", std::process::id());
 
     let seq = Arc::new(generate(Scene::Crowd, lists, 1));
@@ -117,7 +146,7 @@ fn main() {
             std::thread::spawn(move || tap(&prefix, &format!("cam{c}"), lists))
         })
         .collect();
-    let soak_every: Option<u64> = get("--soak-every").map(|v| v.parse().unwrap());
+    let soak_every = a.soak_every;
     let shm_before = shm_files(&prefix);
     let soak_done = Arc::new(AtomicBool::new(false));
     let soak = soak_every.map(|secs| {

@@ -9,11 +9,20 @@
 use hdrhistogram::Histogram;
 use std::time::{Duration, Instant};
 
+#[derive(clap::Parser)]
+#[command(about = "Stamp -> wake-up of a thread sleeping in a crossbeam channel's recv")]
+struct Args {
+    /// Messages to send.
+    #[arg(long, default_value_t = 900)]
+    messages: u32,
+    /// Messages per second.
+    #[arg(long, default_value_t = 30.0)]
+    fps: f64,
+}
+
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let get = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
-    let n: u32 = get("--messages").map(|v| v.parse().expect("--messages N")).unwrap_or(900);
-    let fps: f64 = get("--fps").map(|v| v.parse().expect("--fps F")).unwrap_or(30.0);
+    let a = <Args as clap::Parser>::parse();
+    let (n, fps) = (a.messages, a.fps);
     let (tx, rx) = crossbeam::channel::bounded::<Instant>(4);
     let rx = std::thread::spawn(move || {
         let mut h = Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).expect("bounds");
