@@ -125,21 +125,6 @@ impl<'a> ImageView<'a> {
         }
     }
 
-    /// Luma of row `y` (in range) at each byte offset of `cols` (column times bytes per
-    /// pixel, in range) into `out`.
-    pub(crate) fn luma_row(&self, y: usize, cols: &[usize], out: &mut [f32]) {
-        let src = &self.data[y * self.stride..];
-        match self.format {
-            PixelFormat::Gray8 => out.iter_mut().zip(cols).for_each(|(d, &c)| *d = src[c] as f32),
-            PixelFormat::Rgb8 => {
-                out.iter_mut().zip(cols).for_each(|(d, &c)| *d = luma3(src[c], src[c + 1], src[c + 2]))
-            }
-            PixelFormat::Bgr8 => {
-                out.iter_mut().zip(cols).for_each(|(d, &c)| *d = luma3_bgr(src[c], src[c + 1], src[c + 2]))
-            }
-        }
-    }
-
     /// Luma at a pixel, coordinates clamped to the image.
     #[inline]
     fn luma(&self, x: isize, y: isize) -> f32 {
@@ -360,9 +345,19 @@ impl<'a> Patch<'a> {
 
     /// Reads columns [c0, c1) of patch row `r` from the frame.
     fn read(&mut self, r: usize, c0: u32, c1: u32) {
+        let img = &self.img;
+        let src = &img.data[self.row_y[r] * img.stride..];
         let cols = &self.col_bytes[c0 as usize..c1 as usize];
         let dst = &mut self.data[r * self.w + c0 as usize..r * self.w + c1 as usize];
-        self.img.luma_row(self.row_y[r], cols, dst);
+        match img.format {
+            PixelFormat::Gray8 => dst.iter_mut().zip(cols).for_each(|(d, &c)| *d = src[c] as f32),
+            PixelFormat::Rgb8 => {
+                dst.iter_mut().zip(cols).for_each(|(d, &c)| *d = luma3(src[c], src[c + 1], src[c + 2]))
+            }
+            PixelFormat::Bgr8 => {
+                dst.iter_mut().zip(cols).for_each(|(d, &c)| *d = luma3_bgr(src[c], src[c + 1], src[c + 2]))
+            }
+        }
     }
 
     /// Patch column of image x: the nearest grid cell, clamped to the patch.

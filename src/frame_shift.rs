@@ -30,8 +30,6 @@ pub const TRUNCATE: f32 = 24.0;
 /// A motion that moves no corner of the frame by this many pixels is taken for a still
 /// camera: the estimate's own error on a still frame is a few tenths of a pixel.
 pub const DEADBAND: f64 = 0.5;
-/// Every this many rows of the frame are read into the picture (see `Level::new`).
-const ROW_STEP: usize = 1;
 /// Gauss-Newton steps at most for the fraction of a pixel.
 const REFINE_STEPS: usize = 4;
 /// Background the shifted pictures must share, as a share of the picture.
@@ -72,15 +70,14 @@ impl Level {
     fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Level {
         let step = img.width().div_ceil(THUMB_WIDTH).max(1);
         let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
-        // Every pixel of every ROW_STEP-th row of a block, summed as bytes (R + G + B): a
-        // whole-pixel shift across the frame always changes the picture (with every third row
-        // the zoom's scale came out worse: held-out zoomed sims 82.48 -> 81.50). The rows of
-        // a block are added up first, byte by byte in 16 bits (which vectorises), then each
-        // block's share of that sum.
+        // Every pixel of a block, summed as bytes (R + G + B): a whole-pixel shift across the
+        // frame always changes the picture (with every third row the zoom's scale came out
+        // worse: held-out zoomed sims 82.48 -> 81.50). The rows of a block are added up first,
+        // byte by byte in 16 bits (which vectorises), then each block's share of that sum.
         let bpp = img.format().bytes_per_pixel();
         let span = w * step * bpp;
-        // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips more).
-        let row_step = ROW_STEP.max(step.div_ceil(256));
+        // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips some).
+        let row_step = step.div_ceil(256);
         let rows = step.div_ceil(row_step);
         let mut column = vec![0u16; span];
         let mut px = Vec::with_capacity(w * h);
@@ -167,58 +164,7 @@ impl Level {
         let sum = sum.iter().map(|&c| c as f64).sum::<f64>();
         (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
     }
-}
 
-/// The camera's motion from `prev` to `next` in frame pixels: a point at (x, y) of the
-/// previous frame is at (s x + du, s y + dv) in this one. `None` when the pictures differ in
-/// size, no shift within reach overlaps them enough, or the fit finds no clear answer.
-pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
-    let [pf, ph, pq] = &prev.levels;
-    let [nf, nh, nq] = &next.levels;
-    if (pf.w, pf.h, pf.scale) != (nf.w, nf.h, nf.scale) {
-        return None;
-    }
-    let quarter = (pq, nq);
-    // Coarsest: every whole shift within reach; ties go to the smaller shift, then row order.
-    let mut best: Option<(f64, i32, i32)> = None;
-    for dy in -REACH..=REACH {
-        for dx in -REACH..=REACH {
-            if let Some(c) = quarter.0.cost(quarter.1, dx, dy, 1) {
-                let better =
-                    best.map_or(true, |(bc, bx, by)| c < bc || (c == bc && dx.abs() + dy.abs() < bx.abs() + by.abs()));
-                if better {
-                    best = Some((c, dx, dy));
-                }
-            }
-        }
-    }
-    let (_, mut dx, mut dy) = best?;
-    // Finer sizes: double, then the best of the 3 x 3 around it.
-    // At full size every other row is enough to choose among nine shifts.
-    for (a, b, rows) in [(ph, nh, 1), (pf, nf, 2)] {
-        let mut here: Option<(f64, i32, i32)> = None;
-        for oy in -1..=1 {
-            for ox in -1..=1 {
-                if let Some(c) = a.cost(b, 2 * dx + ox, 2 * dy + oy, rows) {
-                    if here.map_or(true, |(hc, _, _)| c < hc) {
-                        here = Some((c, 2 * dx + ox, 2 * dy + oy));
-                    }
-                }
-            }
-        }
-        (_, dx, dy) = here?;
-    }
-    // Then Gauss-Newton steps on the squared difference at full size for the fraction of a
-    // pixel and the scale, the previous picture sampled bilinearly (a fit of the cost curve
-    // between whole pixels locks onto them: its shape depends on the texture).
-    let (s, fx, fy) = pf.refine(nf, dx as f64, dy as f64)?;
-    // From picture to frame pixels: picture pixel i covers frame pixels [i, i + 1) x scale,
-    // and the fit is about the picture's centre.
-    let (cx, cy) = (pf.w as f64 / 2.0 + 0.5, pf.h as f64 / 2.0 + 0.5);
-    Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
-}
-
-impl Level {
     /// Bilinear value at (x, y), `None` outside or off the background.
     fn sample(&self, x: f64, y: f64) -> Option<f32> {
         if x < 0.0 || y < 0.0 || x > (self.w - 1) as f64 || y > (self.h - 1) as f64 {
@@ -283,6 +229,54 @@ impl Level {
         }
         ((s - 1.0).abs() <= MAX_SCALE_STEP).then_some((s, fx, fy))
     }
+}
+
+/// The camera's motion from `prev` to `next` in frame pixels: a point at (x, y) of the
+/// previous frame is at (s x + du, s y + dv) in this one. `None` when the pictures differ in
+/// size, no shift within reach overlaps them enough, or the fit finds no clear answer.
+pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
+    let [pf, ph, pq] = &prev.levels;
+    let [nf, nh, nq] = &next.levels;
+    if (pf.w, pf.h, pf.scale) != (nf.w, nf.h, nf.scale) {
+        return None;
+    }
+    // Coarsest: every whole shift within reach; ties go to the smaller shift, then row order.
+    let mut best: Option<(f64, i32, i32)> = None;
+    for dy in -REACH..=REACH {
+        for dx in -REACH..=REACH {
+            if let Some(c) = pq.cost(nq, dx, dy, 1) {
+                let better =
+                    best.map_or(true, |(bc, bx, by)| c < bc || (c == bc && dx.abs() + dy.abs() < bx.abs() + by.abs()));
+                if better {
+                    best = Some((c, dx, dy));
+                }
+            }
+        }
+    }
+    let (_, mut dx, mut dy) = best?;
+    // Finer sizes: double, then the best of the 3 x 3 around it.
+    // At full size every other row is enough to choose among nine shifts.
+    for (a, b, rows) in [(ph, nh, 1), (pf, nf, 2)] {
+        let mut here: Option<(f64, i32, i32)> = None;
+        for oy in -1..=1 {
+            for ox in -1..=1 {
+                if let Some(c) = a.cost(b, 2 * dx + ox, 2 * dy + oy, rows) {
+                    if here.map_or(true, |(hc, _, _)| c < hc) {
+                        here = Some((c, 2 * dx + ox, 2 * dy + oy));
+                    }
+                }
+            }
+        }
+        (_, dx, dy) = here?;
+    }
+    // Then Gauss-Newton steps on the squared difference at full size for the fraction of a
+    // pixel and the scale, the previous picture sampled bilinearly (a fit of the cost curve
+    // between whole pixels locks onto them: its shape depends on the texture).
+    let (s, fx, fy) = pf.refine(nf, dx as f64, dy as f64)?;
+    // From picture to frame pixels: picture pixel i covers frame pixels [i, i + 1) x scale,
+    // and the fit is about the picture's centre.
+    let (cx, cy) = (pf.w as f64 / 2.0 + 0.5, pf.h as f64 / 2.0 + 0.5);
+    Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
 }
 
 /// x with h x = g, for a symmetric 3 x 3 h (Cramer's rule); `None` when h is near singular.

@@ -427,6 +427,7 @@ impl Tracker {
     /// The camera's motion since the last frame read from the pixels (`camera.from_frames`),
     /// when it moves some corner of the frame by [`crate::frame_shift::DEADBAND`] or more;
     /// keeps this frame's picture.
+    ///
     /// Targets are left out of the comparison: this frame's detections and every track's
     /// prediction (a hidden target moves on its own too).
     fn frame_motion(
