@@ -311,7 +311,5 @@ fn rss_kib() -> String {
 
 /// Files under /dev/shm whose name starts with `prefix`.
 fn shm_files(prefix: &str) -> usize {
-    std::fs::read_dir("/dev/shm")
-        .map(|d| d.filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().starts_with(prefix)).count())
-        .unwrap_or(0)
+    wire::shm_files(prefix).len()
 }

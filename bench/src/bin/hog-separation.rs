@@ -3,14 +3,23 @@
 //! shifted right by 10 % and 25 % of its width, and with the nearest other visible target's
 //! position. If a target is not clearly most like itself, appearance cannot help the tracker.
 //!
-//! usage: hog-separation [FRAMES]   (default 120 frames a scene)
+//! usage: hog-separation [--frames N]   (default 120 frames a scene)
 
+use clap::Parser;
 use gentrack::appearance::{cosine, hog};
 use gentrack::sim::{generate, render_frames, GtObject, Scene};
 use gentrack::{Bbox, ImageView, PixelFormat};
 
+#[derive(Parser)]
+#[command(about = "How well HoG tells targets apart on the rendered sim scenes")]
+struct Args {
+    /// Frames rendered per scene.
+    #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(6..))]
+    frames: u32,
+}
+
 fn main() {
-    let frames: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(120);
+    let frames = Args::parse().frames as usize;
     let layout = gentrack::appearance::HogLayout::DEFAULT;
     println!("| scene | pairs | itself | shifted 10 % | shifted 25 % | nearest other | itself > other |");
     println!("|---|---|---|---|---|---|---|");

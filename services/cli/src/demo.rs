@@ -227,6 +227,14 @@ pub fn run(a: Args) -> Result<()> {
 
     let mut res = String::new();
     let mut last_frame = 0u64;
+    // A track list received: its rows kept in MOT format for the score and tracks.txt.
+    let keep = |l: &wire::peer::TrackList, res: &mut String, last: &mut u64| {
+        let id = l.header.frame_id;
+        for t in &l.tracks {
+            gentrack::mot::format_row(id, t.id, [t.x, t.y, t.w, t.h], t.score, res);
+        }
+        *last = (*last).max(id);
+    };
     let mut snap = wire::StatsSnapshot::default();
     let start = Instant::now();
     let tty = std::io::IsTerminal::is_terminal(&std::io::stdout());
@@ -241,13 +249,7 @@ pub fn run(a: Args) -> Result<()> {
         let r =
             waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, Duration::from_secs(1))?;
         let _ = &tick;
-        feed.receive(&mut |l| {
-            let id = l.header.frame_id;
-            for t in &l.tracks {
-                gentrack::mot::format_row(id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut res);
-            }
-            last_frame = last_frame.max(id);
-        })?;
+        feed.receive(&mut |l| keep(l, &mut res, &mut last_frame))?;
         if let Some(st) = feed.latest_stats() {
             snap = *st;
         }
@@ -300,13 +302,7 @@ pub fn run(a: Args) -> Result<()> {
     stop.store(true, Ordering::Relaxed);
     detector.join().map_err(|_| anyhow!("detector thread panicked"))??;
     std::thread::sleep(Duration::from_millis(300));
-    feed.receive(&mut |l| {
-        let id = l.header.frame_id;
-        for t in &l.tracks {
-            gentrack::mot::format_row(id, t.id, [t.x, t.y, t.w, t.h], t.score, &mut res);
-        }
-        last_frame = last_frame.max(id);
-    })?;
+    feed.receive(&mut |l| keep(l, &mut res, &mut last_frame))?;
     monitor.stop()?;
     if let Some((w, _)) = web {
         w.stop()?;
@@ -319,10 +315,8 @@ pub fn run(a: Args) -> Result<()> {
         if interrupted { " (interrupted)" } else { "" }
     );
     println!("outputs in {}: tracks.txt, monitor.jsonl, e2e.hlog (plot: gentrack plot --hlog {} --out e2e.svg), gentrackd.log", dir.display(), dir.join("e2e.hlog").display());
-    for f in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
-        if f.file_name().to_string_lossy().starts_with(&prefix) {
-            let _ = std::fs::remove_file(f.path());
-        }
+    for f in wire::shm_files(&prefix) {
+        let _ = std::fs::remove_file(f);
     }
     Ok(())
 }

@@ -107,6 +107,51 @@ fn equals_offline_tracking(pipeline: bool) {
     assert!(text.starts_with("<svg") && text.contains("<polyline") && text.contains(&format!("{n} samples")), "{text}");
 }
 
+/// The histogram log is written an interval at a time while the daemon runs (a daemon killed
+/// outright keeps what came before), and a start moves the previous run's log aside.
+#[test]
+fn histogram_log_grows_while_running_and_each_start_keeps_its_own() {
+    let d = tmpdir("hlogrun");
+    let p = prefix("hlogrun");
+    let n = 60;
+    assert!(bin()
+        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", "3", "--out"])
+        .arg(&d)
+        .status()
+        .unwrap()
+        .success());
+    let log = d.join("e2e.hlog");
+    std::fs::write(&log, "#a previous run's log\n").unwrap();
+    let mut cfg = DaemonConfig::new("hcam");
+    cfg.iox_prefix = p.clone();
+    cfg.histogram_log = Some(log.clone());
+    cfg.histogram_interval = Duration::from_secs(1);
+    cfg.stats_interval = Duration::from_millis(100);
+    let daemon = Daemon::start(cfg);
+    let replay = bin()
+        .args(["replay", "--camera", "hcam", "--iox-prefix", &p, "--fps", "30", "--det"])
+        .arg(d.join("det.txt"))
+        .spawn()
+        .unwrap();
+    assert!(wait(replay, Duration::from_secs(60)).success());
+    // Two seconds of lists at 30 fps: at least one interval is on disk before the stop.
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(&log).unwrap().contains("Tag=e2e") {
+        assert!(t0.elapsed() < Duration::from_secs(10), "no interval written while running");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let summary = daemon.stop();
+    assert_eq!(summary.published, n as u64);
+    assert_eq!(std::fs::read_to_string(d.join("e2e.hlog.1")).unwrap(), "#a previous run's log\n");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.matches("Tag=e2e,").count() >= 2, "{text}");
+    // The intervals add up to every list published.
+    let svg = d.join("e2e.svg");
+    assert!(bin().arg("plot").arg("--hlog").arg(&log).arg("--out").arg(&svg).status().unwrap().success());
+    let plot = std::fs::read_to_string(&svg).unwrap();
+    assert!(plot.contains(&format!("{n} samples")), "{plot}");
+}
+
 #[test]
 fn dashboard_shows_live_stats() {
     let p = prefix("dash");

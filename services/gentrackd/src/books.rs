@@ -25,7 +25,7 @@ fn summary(h: &Histogram<u64>) -> wire::LatencySummary {
     }
 }
 
-/// Whole-run histograms of each stage, in nanoseconds.
+/// A histogram of each stage, in nanoseconds.
 struct Stages {
     ingest: Histogram<u64>,
     queue: Histogram<u64>,
@@ -48,13 +48,37 @@ impl Stages {
             e2e: hist(),
         }
     }
+
+    /// Each stage with its interval-log tag.
+    fn tagged(self) -> Vec<(&'static str, Histogram<u64>)> {
+        vec![
+            ("ingest", self.ingest),
+            ("queue", self.queue),
+            ("prepare", self.prepare),
+            ("step", self.step),
+            ("full_step", self.full),
+            ("publish", self.publish),
+            ("e2e", self.e2e),
+        ]
+    }
 }
 
-/// Counters, whole-run histograms and the histograms of the current stats interval.
+/// Records `ns` (at least 1) in `stage` of both the whole run and the log's interval.
+macro_rules! record {
+    ($books:expr, $stage:ident, $ns:expr) => {{
+        let ns = ($ns).max(1);
+        $books.all.$stage.record(ns).ok();
+        $books.window.$stage.record(ns).ok();
+    }};
+}
+
+/// Counters, whole-run histograms, the histograms of the interval log's current interval and
+/// those of the current stats interval.
 pub(crate) struct Books {
     pub sum: RunSummary,
     pub rej: validate::Rejections,
     all: Stages,
+    window: Stages,
     ingest: Histogram<u64>,
     step: Histogram<u64>,
     e2e: Histogram<u64>,
@@ -75,6 +99,7 @@ impl Books {
             sum: RunSummary { dead_nodes_cleaned, ..Default::default() },
             rej: Default::default(),
             all: Stages::new(),
+            window: Stages::new(),
             ingest: hist(),
             step: hist(),
             e2e: hist(),
@@ -90,30 +115,30 @@ impl Books {
     /// Capture stamp to the daemon holding the list.
     pub fn ingest(&mut self, ns: u64) {
         self.ingest.record(ns.max(1)).ok();
-        self.all.ingest.record(ns.max(1)).ok();
+        record!(self, ingest, ns);
     }
 
     /// A list tracked: held -> step start (`queue`), the step on the latency path, and the
     /// whole step with its stage run ahead (`full`).
     pub fn tracked(&mut self, queue_ns: u64, step_ns: u64, full_ns: u64) {
         self.sum.frames = self.sum.frames.saturating_add(1);
-        self.all.queue.record(queue_ns.max(1)).ok();
+        record!(self, queue, queue_ns);
         self.step.record(step_ns.max(1)).ok();
-        self.all.step.record(step_ns.max(1)).ok();
-        self.all.full.record(full_ns.max(1)).ok();
+        record!(self, step, step_ns);
+        record!(self, full, full_ns);
     }
 
     /// The stage run ahead of a list.
     pub fn prepared(&mut self, ns: u64) {
-        self.all.prepare.record(ns.max(1)).ok();
+        record!(self, prepare, ns);
     }
 
     /// A track list sent: step end -> sent (`publish_ns`) and capture -> sent (`e2e_ns`).
     pub fn published(&mut self, publish_ns: u64, e2e_ns: u64) {
         self.sum.published = self.sum.published.saturating_add(1);
-        self.all.publish.record(publish_ns.max(1)).ok();
+        record!(self, publish, publish_ns);
         self.e2e.record(e2e_ns.max(1)).ok();
-        self.all.e2e.record(e2e_ns.max(1)).ok();
+        record!(self, e2e, e2e_ns);
     }
 
     /// The snapshot of the interval since the last one; starts the next interval.
@@ -145,7 +170,12 @@ impl Books {
         snap
     }
 
-    /// The run's totals, and its end-to-end histogram for the interval log.
+    /// The interval log's histograms since the last call; starts the next interval.
+    pub fn take_window(&mut self) -> Vec<(&'static str, Histogram<u64>)> {
+        std::mem::replace(&mut self.window, Stages::new()).tagged()
+    }
+
+    /// The run's totals, and the interval log's last interval.
     pub fn finish(self) -> (RunSummary, Vec<(&'static str, Histogram<u64>)>) {
         let mut sum = self.sum;
         let a = &self.all;
@@ -159,16 +189,6 @@ impl Books {
         sum.rejections = self.rej;
         sum.rejected = sum.rejected.saturating_add(self.rej.detections());
         sum.received = self.received;
-        let a = self.all;
-        let stages = vec![
-            ("ingest", a.ingest),
-            ("queue", a.queue),
-            ("prepare", a.prepare),
-            ("step", a.step),
-            ("full_step", a.full),
-            ("publish", a.publish),
-            ("e2e", a.e2e),
-        ];
-        (sum, stages)
+        (sum, self.window.tagged())
     }
 }

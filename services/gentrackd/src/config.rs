@@ -15,6 +15,7 @@ struct RawFile {
     iox_prefix: Option<String>,
     stats_interval_ms: Option<u64>,
     histogram_log_dir: Option<PathBuf>,
+    histogram_interval_s: Option<u64>,
     #[serde(default)]
     camera: Vec<RawCamera>,
 }
@@ -95,6 +96,7 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
         }
         d.params = p;
         d.histogram_log = raw.histogram_log_dir.as_ref().map(|dir| dir.join(format!("{}.hlog", c.name)));
+        d.histogram_interval = Duration::from_secs(raw.histogram_interval_s.unwrap_or(60));
         out.push(d);
     }
     crate::validate_all(&out)?;

@@ -6,6 +6,7 @@
 
 mod books;
 pub mod config;
+mod hlog;
 mod ingest;
 mod publish;
 mod stage;
@@ -15,7 +16,6 @@ use anyhow::{anyhow, Context, Result};
 use books::Books;
 use gentrack::{ImageView, Params, Variant};
 use gentrack_wire as wire;
-use hdrhistogram::Histogram;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -60,8 +60,14 @@ pub struct DaemonConfig {
     /// 2 x spin + 1 ms per list while a stream flows (epoll's millisecond grain), nothing when
     /// idle. [`run_all`] turns it off when more cameras poll than half the cores.
     pub spin: Duration,
-    /// Where to write the HdrHistogram interval log of end-to-end latency at shutdown.
+    /// Where to write the HdrHistogram interval log of every stage's latency: one interval
+    /// per [`histogram_interval`](Self::histogram_interval) as the daemon runs and the rest at
+    /// shutdown. Each start moves earlier logs aside (`<file>.1` ... `<file>.9`).
     pub histogram_log: Option<std::path::PathBuf>,
+    /// How long one interval of the histogram log covers. A minute keeps a month's log of a
+    /// camera to about a hundred megabytes and loses at most a minute if the daemon is killed
+    /// outright.
+    pub histogram_interval: Duration,
     /// Run the camera's stages on their own threads joined by crossbeam channels (ingest ->
     /// tracking -> publish) instead of one after the other on the camera's thread. Off by
     /// default: on this project's 2-core VM each hand-over adds a thread wake-up to the
@@ -111,6 +117,7 @@ impl DaemonConfig {
             frame_wait: Duration::ZERO,
             stats_interval: Duration::from_secs(1),
             histogram_log: None,
+            histogram_interval: Duration::from_secs(60),
             max_detections: wire::MAX_DETECTIONS,
             spin: DEFAULT_SPIN,
             pipeline: false,
@@ -142,6 +149,9 @@ impl DaemonConfig {
         }
         if self.stats_interval < Duration::from_millis(10) || self.stats_interval > Duration::from_secs(60) {
             return out("stats_interval_ms", self.stats_interval.as_millis().to_string(), "10..=60000");
+        }
+        if self.histogram_interval < Duration::from_secs(1) || self.histogram_interval > Duration::from_secs(86_400) {
+            return out("histogram_interval_s", self.histogram_interval.as_secs_f64().to_string(), "1..=86400");
         }
         if self.pipeline && !self.spin.is_zero() {
             return Err(ConfigError::Conflict {
@@ -286,6 +296,8 @@ struct Housekeeping<'a> {
     stats_notifier: Notifier<Svc>,
     /// Stats subscribers when last looked at.
     stats_subscribers: std::cell::Cell<usize>,
+    /// The histogram log and when its next interval is due.
+    hlog: std::cell::RefCell<Option<(hlog::HistogramLog, Instant)>>,
 }
 
 impl Housekeeping<'_> {
@@ -324,6 +336,24 @@ impl Housekeeping<'_> {
             tracing::warn!(camera = %self.cfg.camera, "the detector disconnected; waiting for it to come back");
         }
         self.publish_stats(books);
+        self.log_if_due(books);
+    }
+
+    /// Writes the histogram log's interval once it is due. The histograms are taken under the
+    /// lock and written outside it, so the stages do not wait on the disk. A failed write is
+    /// logged, not fatal: latency records are not worth a camera.
+    fn log_if_due(&self, books: &Mutex<Books>) {
+        let mut hlog = self.hlog.borrow_mut();
+        let Some((log, due)) = hlog.as_mut() else { return };
+        let now = Instant::now();
+        if now < *due {
+            return;
+        }
+        *due = now + self.cfg.histogram_interval;
+        let window = books.lock().expect("books").take_window();
+        if let Err(e) = log.write(&window) {
+            tracing::warn!(camera = %self.cfg.camera, "{e:#}");
+        }
     }
 
     fn publish_stats(&self, books: &Mutex<Books>) {
@@ -392,6 +422,12 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         stats_subscribers: std::cell::Cell::new(0),
         stats_pub: svc.stats.publisher_builder().create().map_err(|e| squatted(&svc, "stats", "publisher", e))?,
         stats_notifier: svc.stats_event.notifier_builder().create().context("stats notifier")?,
+        hlog: std::cell::RefCell::new(match &cfg.histogram_log {
+            Some(path) => {
+                Some((hlog::HistogramLog::create(path, &cfg.camera)?, Instant::now() + cfg.histogram_interval))
+            }
+            None => None,
+        }),
     };
 
     let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
@@ -418,10 +454,9 @@ pub fn run(cfg: &DaemonConfig, shutdown: &AtomicBool) -> Result<RunSummary> {
         serve_inline(cfg, shutdown, &wake, &house, stages, &books)?;
     }
     house.publish_stats(&books);
-    let (sum, stages) = books.into_inner().expect("books").finish();
-    if let Some(path) = &cfg.histogram_log {
-        write_histogram_log(path, &stages)
-            .with_context(|| format!("{}: cannot write histogram log", path.display()))?;
+    let (sum, last) = books.into_inner().expect("books").finish();
+    if let Some((mut log, _)) = house.hlog.take() {
+        log.write(&last)?;
     }
     tracing::info!(frames = sum.frames, published = sum.published, "gentrackd stopped");
     Ok(sum)
@@ -668,25 +703,6 @@ fn without_excess_polling(cfgs: &[DaemonConfig], cores: usize) -> Vec<DaemonConf
     } else {
         cfgs.to_vec()
     }
-}
-
-/// The whole run's histogram of every stage, one tagged interval each (nanoseconds), for
-/// `gentrack plot` and any HdrHistogram tool. Stages that saw no sample are left out.
-fn write_histogram_log(path: &std::path::Path, stages: &[(&'static str, Histogram<u64>)]) -> Result<()> {
-    use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-    use hdrhistogram::serialization::V2DeflateSerializer;
-    let mut f = std::fs::File::create(path)?;
-    let mut ser = V2DeflateSerializer::new();
-    let mut w = IntervalLogWriterBuilder::new()
-        .add_comment("gentrackd latency by stage (tags; e2e is capture -> publish), nanoseconds")
-        .with_max_value_divisor(1e3)
-        .begin_log_with(&mut f, &mut ser)
-        .map_err(|e| anyhow!("{e:?}"))?;
-    for (tag, h) in stages.iter().filter(|(_, h)| !h.is_empty()) {
-        let tag = Tag::new(tag).expect("stage names have no spaces or commas");
-        w.write_histogram(h, Duration::ZERO, Duration::from_secs(1), Some(tag)).map_err(|e| anyhow!("{e:?}"))?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -40,9 +40,13 @@ struct Args {
     /// Validate the configuration and exit.
     #[arg(long)]
     check_config: bool,
-    /// Write an HdrHistogram interval log of end-to-end latency here at shutdown.
+    /// Write an HdrHistogram interval log of every stage's latency here, an interval at a time
+    /// (earlier logs are moved aside to FILE.1 ... FILE.9).
     #[arg(long)]
     histogram_log: Option<std::path::PathBuf>,
+    /// Seconds one interval of the histogram log covers (1 to 86400).
+    #[arg(long, default_value_t = 60)]
+    histogram_interval_s: u64,
     /// Most detection lists held waiting to be tracked (the oldest is dropped past it).
     #[arg(long, default_value_t = 64)]
     max_pending: usize,
@@ -74,6 +78,7 @@ fn main() -> ExitCode {
             cfg.threads = a.threads;
             cfg.frame_wait = Duration::from_millis(a.frame_wait_ms);
             cfg.histogram_log = a.histogram_log.clone();
+            cfg.histogram_interval = Duration::from_secs(a.histogram_interval_s);
             cfg.spin = Duration::from_micros(a.spin_us);
             cfg.pipeline = a.pipeline;
             cfg.max_pending = a.max_pending;

@@ -291,19 +291,25 @@ pub fn config(prefix: &str) -> Result<Config, WireError> {
     Ok(c)
 }
 
+/// Every file iceoryx2 keeps under /dev/shm whose name starts with `prefix` (none for an empty
+/// prefix): the one scanner of the shared-memory folder.
+pub fn shm_files(prefix: &str) -> Vec<std::path::PathBuf> {
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return Vec::new() };
+    dir.flatten()
+        .filter(|e| !prefix.is_empty() && e.file_name().to_string_lossy().starts_with(prefix))
+        .map(|e| e.path())
+        .collect()
+}
+
 /// Removes what iceoryx2 keeps under /dev/shm for `prefix` after every port and node of it is
 /// gone: one 16-byte `*.global_mgmt` file per prefix. For short-lived prefixes (tests, the
 /// demo, benchmarks); call it only when no process uses the prefix any more. Returns how many
 /// files it removed.
 pub fn remove_prefix_files(prefix: &str) -> usize {
-    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return 0 };
-    dir.flatten()
-        .filter(|e| {
-            let n = e.file_name();
-            let n = n.to_string_lossy();
-            !prefix.is_empty() && n.starts_with(prefix) && n.ends_with(".global_mgmt")
-        })
-        .filter(|e| std::fs::remove_file(e.path()).is_ok())
+    shm_files(prefix)
+        .into_iter()
+        .filter(|p| p.to_string_lossy().ends_with(".global_mgmt"))
+        .filter(|p| std::fs::remove_file(p).is_ok())
         .count()
 }
 

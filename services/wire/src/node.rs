@@ -17,8 +17,10 @@ pub const EXIT_NODE_HUNG: i32 = 75;
 
 /// The management files of `prefix` under /dev/shm (one per iceoryx2 version that used it).
 pub fn management_files(prefix: &str) -> Vec<PathBuf> {
-    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return Vec::new() };
-    dir.flatten().filter(|e| is_management_file(prefix, &e.file_name().to_string_lossy())).map(|e| e.path()).collect()
+    crate::shm_files(prefix)
+        .into_iter()
+        .filter(|p| p.file_name().is_some_and(|n| is_management_file(prefix, &n.to_string_lossy())))
+        .collect()
 }
 
 /// `<prefix>` + 40 hex digits + `_node.` ... `.global_mgmt`: exactly this prefix's file, not
