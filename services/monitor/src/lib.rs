@@ -46,7 +46,7 @@ pub struct Settings {
     /// An animal unseen this long is considered gone and its record is closed (seconds).
     #[serde(default = "default_gone")]
     pub gone_after_s: f64,
-    /// An animal counts as present now when a track list showed it this recently (seconds):
+    /// An animal counts as present now when a detection backed it this recently (seconds):
     /// long enough to bridge a detector missing it for a few frames, short enough that an id
     /// the tracker replaced stops counting soon.
     #[serde(default = "default_present")]
@@ -157,7 +157,8 @@ pub fn inside(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
     c
 }
 
-/// One observed animal in a track list: id, box centre (x, y), box size and class id.
+/// One observed animal in a track list: id, box centre (x, y), box size, class id, and whether
+/// the tracker matched a detection to it in this list.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sighting {
     pub id: u64,
@@ -166,11 +167,22 @@ pub struct Sighting {
     pub w: f64,
     pub h: f64,
     pub class_id: i32,
+    /// A detection backs the box (a strong or new track); false for a track the tracker
+    /// carries on its motion alone (weak), which may have drifted off its animal.
+    pub matched: bool,
 }
 
 impl From<&gentrack_wire::WireTrack> for Sighting {
     fn from(t: &gentrack_wire::WireTrack) -> Self {
-        Sighting { id: t.id, x: t.x + t.w / 2.0, y: t.y + t.h / 2.0, w: t.w, h: t.h, class_id: t.class_id }
+        Sighting {
+            id: t.id,
+            x: t.x + t.w / 2.0,
+            y: t.y + t.h / 2.0,
+            w: t.w,
+            h: t.h,
+            class_id: t.class_id,
+            matched: t.state != gentrack_wire::TRACK_WEAK,
+        }
     }
 }
 
@@ -200,6 +212,16 @@ pub struct Animal {
     /// found it again under a new id, so it no longer counts as present.
     #[serde(skip)]
     replaced: bool,
+    /// Lists in which a detection backed this id, and the last time, place and size one did:
+    /// what counts for presence (see [`Monitor::summary`]).
+    #[serde(skip)]
+    matches: u32,
+    #[serde(skip)]
+    last_matched_s: f64,
+    #[serde(skip)]
+    matched_pos: (f64, f64),
+    #[serde(skip)]
+    matched_size: (f64, f64),
     #[serde(skip)]
     zones_now: Vec<bool>,
     /// Per zone, since when the animal has been on the other side of it than `zones_now` says.
@@ -282,7 +304,6 @@ impl Monitor {
             if new {
                 ev.push(Event::Arrived { t_s, id: o.id });
             } else {
-                a.replaced = false;
                 let step = dt.min(t_s - a.last_seen_s);
                 if o.class_id == s.lying_class {
                     a.lying_s += step;
@@ -303,6 +324,14 @@ impl Monitor {
             a.last_seen_s = t_s;
             a.last_pos = (o.x, o.y);
             a.last_size = (o.w, o.h);
+            if o.matched {
+                // Shown again on a detection: it is an animal of its own after all.
+                a.replaced = false;
+                a.matches = a.matches.saturating_add(1);
+                a.last_matched_s = t_s;
+                a.matched_pos = (o.x, o.y);
+                a.matched_size = (o.w, o.h);
+            }
             if new {
                 arrived.push((o.id, o.x, o.y));
             }
@@ -358,17 +387,20 @@ impl Monitor {
                 ev.push(Event::NoFeeding { t_s, id: o.id, hours });
             }
         }
-        // A new id born within its own box of where another was last seen (or is now) takes
-        // over from the nearest such, as far as counting goes: the tracker lost that animal and
-        // found it again under a new id. Should the other be shown again, it counts again.
+        // A new id born within its own box of where another was last backed by a detection
+        // (or is now) takes over from the nearest such, as far as counting goes: the tracker
+        // lost that animal and found it again under a new id. Should the other be matched to a
+        // detection again, it counts again.
         for (id, x, y) in arrived {
             let near = self
                 .animals
                 .values_mut()
-                .filter(|a| a.id != id && !a.replaced)
-                .filter(|a| (a.last_pos.0 - x).abs() <= a.last_size.0 && (a.last_pos.1 - y).abs() <= a.last_size.1)
+                .filter(|a| a.id != id && !a.replaced && a.matches > 0)
+                .filter(|a| {
+                    (a.matched_pos.0 - x).abs() <= a.matched_size.0 && (a.matched_pos.1 - y).abs() <= a.matched_size.1
+                })
                 .min_by(|a, b| {
-                    let d = |a: &Animal| (a.last_pos.0 - x).powi(2) + (a.last_pos.1 - y).powi(2);
+                    let d = |a: &Animal| (a.matched_pos.0 - x).powi(2) + (a.matched_pos.1 - y).powi(2);
                     d(a).total_cmp(&d(b))
                 });
             if let Some(a) = near {
@@ -386,7 +418,15 @@ impl Monitor {
         ev
     }
 
-    /// The herd now: the animals present (shown within `present_s`), how many of them lie,
+    /// Whether `a` counts as present at `t_s`: backed by a detection within `present_s`, in at
+    /// least two lists (one list's match is as likely a false detection as an animal), and not
+    /// replaced by a newer id. A weak track's box is the tracker's guess, which may drift off
+    /// its animal while a new id takes the animal over, so it does not keep an id present.
+    fn present(&self, a: &Animal, t_s: f64) -> bool {
+        a.matches >= 2 && t_s - a.last_matched_s <= self.settings.present_s && !a.replaced
+    }
+
+    /// The herd now: the animals present (backed by a detection within `present_s`), how many of them lie,
     /// and how many are in each zone; every open record is in `per_animal`.
     pub fn summary(&self, t_s: f64) -> HerdSummary {
         let mut occ = BTreeMap::new();
@@ -394,7 +434,7 @@ impl Monitor {
             occ.insert(z.name.clone(), 0);
         }
         let (mut present, mut lying) = (0, 0);
-        for a in self.animals.values().filter(|a| t_s - a.last_seen_s <= self.settings.present_s && !a.replaced) {
+        for a in self.animals.values().filter(|a| self.present(a, t_s)) {
             present += 1;
             if a.lying_since.is_some() {
                 lying += 1;
@@ -473,7 +513,9 @@ mod tests {
                 11..=20 => (50.0 + 10.0 * (t - 10) as f64, 1),
                 _ => (150.0, 2),
             };
-            events.extend(m.update(t as f64, &[Sighting { id: 7, x, y: 50.0, w: 20.0, h: 20.0, class_id: class }]));
+            events.extend(
+                m.update(t as f64, &[Sighting { id: 7, x, y: 50.0, w: 20.0, h: 20.0, class_id: class, matched: true }]),
+            );
         }
         let a = m.animal(7).unwrap();
         assert!((a.standing_s - 20.0).abs() < 1e-9, "{}", a.standing_s);
@@ -507,7 +549,10 @@ mod tests {
             } else {
                 50.0
             };
-            events.extend(m.update(k as f64 / 10.0, &[Sighting { id: 1, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1 }]));
+            events.extend(m.update(
+                k as f64 / 10.0,
+                &[Sighting { id: 1, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched: true }],
+            ));
         }
         let zone_events: Vec<&Event> =
             events.iter().filter(|e| matches!(e, Event::EnteredZone { .. } | Event::LeftZone { .. })).collect();
@@ -523,12 +568,36 @@ mod tests {
         for k in 0..=100 {
             let t = k as f64 / 10.0;
             let id = if t < 5.0 { 1 } else { 2 };
-            m.update(t, &[Sighting { id, x: 400.0 + 10.0 * t, y: 50.0, w: 20.0, h: 20.0, class_id: 1 }]);
+            m.update(t, &[Sighting { id, x: 400.0 + 10.0 * t, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched: true }]);
         }
         let s = m.summary(10.0);
         assert_eq!((s.animals, s.followed), (1, 2));
         let a = m.animal(2).unwrap();
         assert!((a.distance_m.unwrap() - 50.0 / 50.0).abs() < 1e-6, "{:?}", a.distance_m);
+    }
+
+    #[test]
+    fn only_ids_backed_by_detections_count() {
+        let mut m = Monitor::new(settings()).unwrap();
+        let at = |id, x, matched| Sighting { id, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched };
+        // Id 1 loses its animal at 1 s and drifts on as a weak track; id 2 takes the animal
+        // over at 1.5 s where 1 was last matched; id 3 is one false detection at 1.9 s.
+        for k in 0..=20 {
+            let t = k as f64 / 10.0;
+            let mut seen = vec![at(1, 100.0 + if t < 1.0 { 0.0 } else { 30.0 * (t - 1.0) }, t < 1.0)];
+            if t >= 1.5 {
+                seen.push(at(2, 105.0, true));
+            }
+            if k == 19 {
+                seen.push(at(3, 300.0, true));
+            }
+            m.update(t, &seen);
+        }
+        let s = m.summary(2.0);
+        assert_eq!((s.animals, s.followed), (1, 3));
+        // Matched again on a detection, id 1 is an animal of its own after all.
+        m.update(2.1, &[at(1, 200.0, true), at(2, 105.0, true)]);
+        assert_eq!(m.summary(2.1).animals, 2);
     }
 
     #[test]

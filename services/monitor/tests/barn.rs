@@ -37,18 +37,33 @@ fn lying_and_zone_time_on_the_sim_barn() {
         let seen: Vec<Sighting> = out
             .tracks
             .iter()
-            .map(|o| Sighting { id: o.id, x: o.bbox.u, y: o.bbox.v, w: o.bbox.w, h: o.bbox.h, class_id: o.class_id })
+            .map(|o| Sighting {
+                id: o.id,
+                x: o.bbox.u,
+                y: o.bbox.v,
+                w: o.bbox.w,
+                h: o.bbox.h,
+                class_id: o.class_id,
+                matched: o.state != gentrack::TrackState::Weak,
+            })
             .collect();
         for e in tracked.update(ts, &seen) {
             if let Event::Gone { animal, .. } = e {
                 closed.0.push(*animal);
             }
         }
-        let gt: Vec<Sighting> = f
-            .gt
-            .iter()
-            .map(|g| Sighting { id: g.id, x: g.bbox.u, y: g.bbox.v, w: g.bbox.w, h: g.bbox.h, class_id: g.class_id })
-            .collect();
+        let gt: Vec<Sighting> =
+            f.gt.iter()
+                .map(|g| Sighting {
+                    id: g.id,
+                    x: g.bbox.u,
+                    y: g.bbox.v,
+                    w: g.bbox.w,
+                    h: g.bbox.h,
+                    class_id: g.class_id,
+                    matched: true,
+                })
+                .collect();
         for e in truth.update(ts, &gt) {
             if let Event::Gone { animal, .. } = e {
                 closed.1.push(*animal);
@@ -84,10 +99,12 @@ fn lying_and_zone_time_on_the_sim_barn() {
 
 /// The demo's barn (seed 1, 900 frames at 15 fps), tracked from its rendered frames as the demo
 /// does: after a second of warm-up the animals present now are the cows in the scene, give or
-/// take one, in every second, and exactly in four seconds of five. (The ids ever seen, which
-/// the count used to show, reach 21 for the 12 cows.) What is left are duplicate tracks the
-/// tracker keeps on one cow for a few seconds (at 15 s and 38-45 s here): the count cannot
-/// tell them from two cows side by side.
+/// take one, in every second, and exactly in nine seconds of ten. (The ids ever seen, which
+/// the count used to show, reach 21 for the 12 cows; counting every id shown within the last
+/// two seconds was wrong in 9 of these 59 seconds, counting only ids backed by a detection
+/// in 4.) What is left are duplicate tracks the tracker keeps on one cow for a few seconds
+/// (at 38-43 s here), each matched to a detection of its own: the count cannot tell them from
+/// two cows side by side.
 #[test]
 fn the_herd_count_is_the_scene_count_in_every_second() {
     let seq = generate(Scene::Barn, 900, 1);
@@ -106,7 +123,15 @@ fn the_herd_count_is_the_scene_count_in_every_second() {
         let seen: Vec<Sighting> = out
             .tracks
             .iter()
-            .map(|o| Sighting { id: o.id, x: o.bbox.u, y: o.bbox.v, w: o.bbox.w, h: o.bbox.h, class_id: o.class_id })
+            .map(|o| Sighting {
+                id: o.id,
+                x: o.bbox.u,
+                y: o.bbox.v,
+                w: o.bbox.w,
+                h: o.bbox.h,
+                class_id: o.class_id,
+                matched: o.state != gentrack::TrackState::Weak,
+            })
             .collect();
         ever.extend(seen.iter().map(|s| s.id));
         m.update(ts, &seen);
@@ -120,5 +145,5 @@ fn the_herd_count_is_the_scene_count_in_every_second() {
     eprintln!("ids ever seen {}, cows {}", ever.len(), seq.frames[0].gt.len());
     eprintln!("seconds where the count was wrong (second, counted, true): {wrong:?}");
     assert!(wrong.iter().all(|&(_, got, want)| got.abs_diff(want) <= 1), "{wrong:?}");
-    assert!(wrong.len() * 5 <= 59, "{} of 59 seconds wrong: {wrong:?}", wrong.len());
+    assert!(wrong.len() * 10 <= 59, "{} of 59 seconds wrong: {wrong:?}", wrong.len());
 }
