@@ -55,19 +55,19 @@ struct Level {
     weight: Vec<f32>,
 }
 
-impl Thumb {
-    /// The picture of `img`, with the boxes of `targets` (this frame's detections) left out
-    /// of the comparison.
-    pub fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Thumb {
-        let full = Level::new(img, targets);
-        let half = full.half();
-        let quarter = half.half();
-        Thumb { levels: [full, half, quarter] }
-    }
+/// A frame's grey picture before any target is left out: the part of a [`Thumb`] that needs
+/// only the image, so it can be made before the frame's detections arrive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Picture {
+    w: usize,
+    h: usize,
+    scale: f64,
+    px: Vec<f32>,
 }
 
-impl Level {
-    fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Level {
+impl Picture {
+    /// The picture of `img`, about [`THUMB_WIDTH`] pixels wide.
+    pub fn new(img: &ImageView<'_>) -> Picture {
         let step = img.width().div_ceil(THUMB_WIDTH).max(1);
         let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
         // Every pixel of a block, summed as bytes (R + G + B): a whole-pixel shift across the
@@ -90,8 +90,30 @@ impl Level {
             }
             px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
         }
+        Picture { w, h, scale: step as f64, px }
+    }
+}
+
+impl Thumb {
+    /// The picture of `img`, with the boxes of `targets` (this frame's detections) left out
+    /// of the comparison.
+    pub fn new(img: &ImageView<'_>, targets: &[Bbox]) -> Thumb {
+        Thumb::masked(Picture::new(img), targets)
+    }
+
+    /// [`Thumb::new`] from a picture made earlier.
+    pub fn masked(picture: Picture, targets: &[Bbox]) -> Thumb {
+        let full = Level::masked(picture, targets);
+        let half = full.half();
+        let quarter = half.half();
+        Thumb { levels: [full, half, quarter] }
+    }
+}
+
+impl Level {
+    fn masked(picture: Picture, targets: &[Bbox]) -> Level {
+        let Picture { w, h, scale: s, px } = picture;
         let mut background = vec![true; w * h];
-        let s = step as f64;
         // The picture's pixels a box touches, clamped to the picture (a box may reach out of
         // the frame, or lie wholly outside it).
         let span = |lo: f64, hi: f64, n: usize| {

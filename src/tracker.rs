@@ -179,6 +179,9 @@ pub struct Prepared {
     image: Option<[usize; 5]>,
     predicted: Vec<State>,
     plans: Vec<Plan>,
+    /// The frame's picture for the camera's motion (`camera.from_frames`), made here so the
+    /// pass over the frame's pixels is off the latency path too.
+    picture: Option<crate::frame_shift::Picture>,
 }
 
 impl Tracker {
@@ -275,7 +278,8 @@ impl Tracker {
             }
         });
 
-        Prepared { frame, generation: self.generation, image: image.map(|i| i.identity()), predicted, plans }
+        let picture = image.as_ref().filter(|_| p.camera.from_frames == 1).map(crate::frame_shift::Picture::new);
+        Prepared { frame, generation: self.generation, image: image.map(|i| i.identity()), predicted, plans, picture }
     }
 
     /// True when `prepared` was made by this tracker in its current state for `input`'s frame
@@ -318,9 +322,9 @@ impl Tracker {
         };
         self.generation += 1;
         self.frames_seen += 1;
-        let Prepared { mut predicted, mut plans, .. } = prepared;
+        let Prepared { mut predicted, mut plans, picture, .. } = prepared;
         let (dets, rejected) = filter_detections(input.detections);
-        if let Some(w) = self.frame_motion(image.as_ref(), &dets, &predicted) {
+        if let Some(w) = self.frame_motion(image.as_ref(), picture, &dets, &predicted) {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
         if let Some(w) = self.camera_motion(&predicted, &dets) {
@@ -422,27 +426,26 @@ impl Tracker {
 }
 
 impl Tracker {
-    /// The camera's motion from the last frame to this one (see the `camera` module), from
-    /// the tracks confirmed and matched in the last frame.
     /// The camera's motion since the last frame read from the pixels (`camera.from_frames`),
     /// when it moves some corner of the frame by [`crate::frame_shift::DEADBAND`] or more;
-    /// keeps this frame's picture.
+    /// keeps this frame's picture (`picture`, made by [`Tracker::prepare`]).
     ///
     /// Targets are left out of the comparison: this frame's detections and every track's
     /// prediction (a hidden target moves on its own too).
     fn frame_motion(
         &mut self,
         image: Option<&ImageView<'_>>,
+        picture: Option<crate::frame_shift::Picture>,
         dets: &[Detection],
         predicted: &[State],
     ) -> Option<crate::camera::Warp> {
         use crate::frame_shift::{motion, Thumb, DEADBAND};
-        let (Some(img), 1) = (image, self.params.camera.from_frames) else {
+        let (Some(img), Some(picture)) = (image, picture) else {
             self.thumb = None;
             return None;
         };
         let boxes: Vec<Bbox> = dets.iter().map(|d| d.bbox).chain(predicted.iter().map(Bbox::from_state)).collect();
-        let next = Thumb::new(img, &boxes);
+        let next = Thumb::masked(picture, &boxes);
         let moved = self.thumb.as_ref().and_then(|prev| motion(prev, &next));
         self.thumb = Some(next);
         let w = moved?;
@@ -452,6 +455,8 @@ impl Tracker {
         (reach(w.du, fw).hypot(reach(w.dv, fh)) >= DEADBAND).then_some(w)
     }
 
+    /// The camera's motion from the last frame to this one (see the `camera` module), from
+    /// the tracks confirmed and matched in the last frame.
     fn camera_motion(&self, predicted: &[State], dets: &[Detection]) -> Option<crate::camera::Warp> {
         let min = self.params.camera.min_tracks as usize;
         if min == 0 {

@@ -117,6 +117,28 @@ fn frames_1080p(c: &mut Criterion) {
     g.bench_function("super_threads2", |b| b.iter(|| black_box(run(2))));
     // The same two workers as a pool made once (what the daemon and `gentrack track` use).
     g.bench_function("super_pool2", |b| b.iter(|| black_box(run_pool())));
+    // The part of the step on the daemon's latency path: the stage that needs no detections
+    // (`Tracker::prepare`: sampling, PSO, the frame's picture) runs untimed before each
+    // frame's detections, as the daemon runs it ahead.
+    g.bench_function("super_after_prepare", |b| {
+        b.iter_custom(|iters| {
+            let mut spent = std::time::Duration::ZERO;
+            for _ in 0..iters {
+                let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
+                for (k, f) in seq.frames.iter().enumerate() {
+                    let image = Some(
+                        ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap(),
+                    );
+                    let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
+                    let ahead = t.prepare(input.frame, image, &gentrack::Sequential);
+                    let t0 = std::time::Instant::now();
+                    black_box(t.step_prepared(&input, Some(ahead), &gentrack::Sequential));
+                    spent += t0.elapsed();
+                }
+            }
+            spent
+        })
+    });
     g.finish();
 }
 
