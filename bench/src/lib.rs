@@ -10,8 +10,47 @@ pub const W: usize = 1920;
 /// Height of the benchmarks' rendered frames.
 pub const H: usize = 1080;
 
+/// `seq` and its rendered RGB `frames` at `height` rows instead (720 for 720p): every frame
+/// resampled (nearest pixel) and every box scaled with it, so the boxes stay on the targets.
+pub fn rescaled(
+    seq: &gentrack::sim::Sequence,
+    frames: &[Vec<u8>],
+    height: usize,
+) -> (gentrack::sim::Sequence, Vec<Vec<u8>>) {
+    let f = height as f64 / seq.height as f64;
+    let (w, h) = (((seq.width as f64 * f).round() as usize).max(1), height.max(1));
+    let mut out = seq.clone();
+    out.width = w;
+    out.height = h;
+    let scale = |b: &mut gentrack::Bbox| {
+        b.u *= f;
+        b.v *= f;
+        b.w *= f;
+        b.h *= f;
+    };
+    for fr in &mut out.frames {
+        fr.detections.iter_mut().for_each(|d| scale(&mut d.bbox));
+        fr.gt.iter_mut().for_each(|g| scale(&mut g.bbox));
+    }
+    let pictures = frames
+        .iter()
+        .map(|src| {
+            let mut dst = Vec::with_capacity(w * h * 3);
+            for y in 0..h {
+                let sy = ((y as f64 / f) as usize).min(seq.height - 1);
+                for x in 0..w {
+                    let sx = ((x as f64 / f) as usize).min(seq.width - 1);
+                    dst.extend_from_slice(&src[(sy * seq.width + sx) * 3..][..3]);
+                }
+            }
+            dst
+        })
+        .collect();
+    (out, pictures)
+}
+
 /// A detector on its own node: once the daemon and a track subscriber are there, publishes
-/// `seq`'s detection lists at `fps`, each after its 1920x1080 RGB frame when `frames` is not
+/// `seq`'s detection lists at `fps`, each after its RGB frame (`seq`'s size) when `frames` is not
 /// empty (reused in turn; `inference` between the frame and its list, as a detector's
 /// inference would take), stamped as a camera writing into shared memory would stamp them.
 pub fn paced_detector(
@@ -26,7 +65,8 @@ pub fn paced_detector(
     let svc = wire::Services::open(&node, camera).unwrap();
     let dp = svc.detections.publisher_builder().initial_max_slice_len(wire::MAX_DETECTIONS).create().unwrap();
     let dn = svc.detections_event.notifier_builder().create().unwrap();
-    let fp = svc.frames.publisher_builder().initial_max_slice_len(W * H * 3).max_loaned_samples(2).create().unwrap();
+    let (w, h) = (seq.width, seq.height);
+    let fp = svc.frames.publisher_builder().initial_max_slice_len(w * h * 3).max_loaned_samples(2).create().unwrap();
     let fnote = svc.frames_event.notifier_builder().create().unwrap();
     let t0 = Instant::now();
     while svc.detections.dynamic_config().number_of_subscribers() == 0
@@ -44,15 +84,15 @@ pub fn paced_detector(
         let frame_id = k as u64 + 1;
         let mut capture_ns = wire::monotonic_ns();
         if !frames.is_empty() {
-            let s = fp.loan_slice_uninit(W * H * 3).unwrap();
+            let s = fp.loan_slice_uninit(w * h * 3).unwrap();
             let mut s = s.write_from_slice(&frames[k % frames.len()]);
             capture_ns = wire::monotonic_ns();
             *s.user_header_mut() = wire::FrameHeader {
                 frame_id,
                 capture_ns,
-                width: W as u32,
-                height: H as u32,
-                stride: (W * 3) as u32,
+                width: w as u32,
+                height: h as u32,
+                stride: (w * 3) as u32,
                 pixel_format: wire::WirePixelFormat::Rgb8 as u32,
             };
             s.send().unwrap();
@@ -69,7 +109,7 @@ pub fn paced_detector(
             capture_ns = wire::monotonic_ns();
         }
         *s.user_header_mut() =
-            wire::DetectionListHeader { frame_id, capture_ns, image_width: W as u32, image_height: H as u32 };
+            wire::DetectionListHeader { frame_id, capture_ns, image_width: w as u32, image_height: h as u32 };
         s.send().unwrap();
         dn.notify().unwrap();
     }

@@ -3,8 +3,10 @@
 //! as they can. Samples the daemon's resident memory, counts every live list through the
 //! daemon's track lists, then sends SIGTERM and times the exit.
 //!
-//! usage: load --daemon PATH [--cameras N] [--frames] [--fps F] [--secs S] [--flood K]
-//!             [--rss-every SECS]
+//! usage: load --daemon PATH [--cameras N] [--frames [--frame-height 1080|720]] [--fps F]
+//!             [--secs S] [--flood K] [--rss-every SECS]
+//!
+//! Ends with the daemon's CPU time while the cameras ran (per camera, in cores) and its memory.
 
 use clap::Parser;
 use gentrack::sim::{generate, render_frames, Scene};
@@ -23,9 +25,12 @@ struct Args {
     /// Paced live cameras.
     #[arg(long, default_value_t = 1)]
     cameras: usize,
-    /// Publish a 1920x1080 RGB frame before every live list.
+    /// Publish an RGB frame before every live list.
     #[arg(long)]
     frames: bool,
+    /// Rows of those frames: 1080 (1920x1080) or 720 (1280x720, boxes scaled with them).
+    #[arg(long, default_value_t = 1080, value_parser = frame_height)]
+    frame_height: usize,
     /// Frames per second of each live camera.
     #[arg(long, default_value_t = 30.0)]
     fps: f64,
@@ -142,6 +147,24 @@ fn rss(pid: u32) -> (u64, u64) {
     (get("VmRSS:"), get("RssAnon:"))
 }
 
+fn frame_height(s: &str) -> Result<usize, String> {
+    match s {
+        "1080" | "720" => Ok(s.parse().expect("digits")),
+        _ => Err("1080 or 720".into()),
+    }
+}
+
+/// The CPU time a process has used (user and system), seconds.
+fn cpu_s(pid: u32) -> f64 {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // The fields after the command (in parentheses, which may hold spaces), from the state:
+    // utime and stime are the 12th and 13th, in clock ticks.
+    let rest = s.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |k: usize| f.get(k).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+    (tick(11) + tick(12)) as f64 / rustix::param::clock_ticks_per_second() as f64
+}
+
 fn main() {
     let a = Args::parse();
     let prefix = format!("gtload{}_", std::process::id());
@@ -169,14 +192,20 @@ fn main() {
         .expect("starting gentrackd");
     let pid = daemon.id();
     let lists = (a.secs as f64 * a.fps) as usize;
-    let seq = Arc::new(generate(Scene::Crowd, lists, 1));
-    let frames: Arc<Vec<Vec<u8>>> = Arc::new(if a.frames { render_frames(&seq, 30) } else { Vec::new() });
+    let seq = generate(Scene::Crowd, lists, 1);
+    let frames = if a.frames { render_frames(&seq, 30) } else { Vec::new() };
+    let (seq, frames) = if a.frames && a.frame_height != seq.height {
+        gentrack_bench::rescaled(&seq, &frames, a.frame_height)
+    } else {
+        (seq, frames)
+    };
+    let (seq, frames) = (Arc::new(seq), Arc::new(frames));
     let live_done = Arc::new(AtomicBool::new(false));
     let flood_stop = Arc::new(AtomicBool::new(false));
     let flood_sent = Arc::new(AtomicU64::new(0));
     std::thread::sleep(Duration::from_millis(500));
     let rss_start = rss(pid);
-    println!("load: gentrackd pid {pid}, {} live camera(s) at {} fps{} for {} s, {} flood publisher(s); RSS at start {} KiB (anon {})", a.cameras, a.fps, if a.frames { " with 1080p frames" } else { "" }, a.secs, a.flood, rss_start.0, rss_start.1);
+    println!("load: gentrackd pid {pid}, {} live camera(s) at {} fps{} for {} s, {} flood publisher(s); RSS at start {} KiB (anon {})", a.cameras, a.fps, if a.frames { format!(" with {}x{} frames", seq.width, seq.height) } else { String::new() }, a.secs, a.flood, rss_start.0, rss_start.1);
 
     let floods: Vec<_> = (0..a.flood)
         .map(|k| {
@@ -266,6 +295,7 @@ fn main() {
         .collect();
 
     let t0 = Instant::now();
+    let cpu0 = cpu_s(pid);
     let (mut rss_max, mut next) = (rss_start, Duration::from_secs(a.rss_every));
     while lives.iter().any(|l| !l.is_finished()) {
         std::thread::sleep(Duration::from_millis(200));
@@ -285,6 +315,7 @@ fn main() {
     for l in lives {
         l.join().unwrap();
     }
+    let (cpu, live_s) = (cpu_s(pid) - cpu0, t0.elapsed().as_secs_f64());
     live_done.store(true, Ordering::Relaxed);
     let results: Vec<_> = taps.into_iter().map(|t| t.join().unwrap()).collect();
     // The flood camera's own books, from its latest stats snapshot.
@@ -336,6 +367,11 @@ fn main() {
             );
         }
     }
+    println!(
+        "gentrackd CPU while the cameras ran: {:.3} cores ({:.3} per camera) over {live_s:.1} s",
+        cpu / live_s,
+        cpu / live_s / a.cameras.max(1) as f64
+    );
     println!(
         "gentrackd RSS KiB: start {} (anon {}), max {} (anon {}), end {} (anon {}); SIGTERM -> exit {:.0} ms, {status}",
         rss_start.0, rss_start.1, rss_max.0, rss_max.1, rss_end.0, rss_end.1, exit_ms
