@@ -98,19 +98,10 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
         ports.push((c.clone(), svc, sub, listener));
     }
     let guards: Vec<_> = ports.iter().map(|p| waitset.attach_notification(&p.3)).collect::<Result<_, _>>()?;
+    let attached: Vec<_> = ports.iter().zip(&guards).map(|(p, g)| (&p.3, g)).collect();
     let start = Instant::now();
     loop {
-        let r = waitset.wait_and_process_once_with_timeout(
-            |id| {
-                for (k, g) in guards.iter().enumerate() {
-                    if id.has_event_from(g) {
-                        let _ = ports[k].3.try_wait(|_| {});
-                    }
-                }
-                CallbackProgression::Continue
-            },
-            Duration::from_millis(500),
-        )?;
+        let stop = wire::wait_and_drain(&waitset, &attached, Duration::from_millis(500))?;
         let mut changed = false;
         for (c, _, sub, _) in &ports {
             while let Some(s) = sub.receive()? {
@@ -121,13 +112,7 @@ pub fn dashboard(a: DashArgs) -> Result<()> {
         if changed {
             redraw(&latest, a.plain)?;
         }
-        if matches!(
-            r,
-            iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt
-        ) {
-            return Ok(());
-        }
-        if a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
+        if stop || a.duration.is_some_and(|d| start.elapsed().as_secs_f64() >= d) {
             return Ok(());
         }
     }

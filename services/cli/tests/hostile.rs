@@ -301,12 +301,7 @@ fn flood(mode: &[&str]) {
 fn replay_max_into_a_fresh_daemon_is_tracked_whole_and_says_so() {
     let p = prefix("loss");
     let dir = tmpdir("loss");
-    assert!(bin()
-        .args(["sim", "--scene", "crowd", "--frames", "300", "--seed", "3", "--out"])
-        .arg(&dir)
-        .status()
-        .unwrap()
-        .success());
+    sim_crowd(&dir, 300, 3);
     let d = DaemonProcess::start(&p, "l", &[]);
     let o = bin()
         .args(["replay", "--camera", "l", "--iox-prefix", &p, "--max", "--det"])

@@ -66,12 +66,7 @@ fn equals_offline_tracking(pipeline: bool) {
     let d = tmpdir(tag);
     let p = prefix(tag);
     let n = 150;
-    assert!(bin()
-        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", "3", "--out"])
-        .arg(&d)
-        .status()
-        .unwrap()
-        .success());
+    sim_crowd(&d, n, 3);
     let mut cfg = DaemonConfig::new("cam0");
     cfg.iox_prefix = p.clone();
     cfg.histogram_log = Some(d.join("e2e.hlog"));
@@ -114,12 +109,7 @@ fn histogram_log_grows_while_running_and_each_start_keeps_its_own() {
     let d = tmpdir("hlogrun");
     let p = prefix("hlogrun");
     let n = 60;
-    assert!(bin()
-        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", "3", "--out"])
-        .arg(&d)
-        .status()
-        .unwrap()
-        .success());
+    sim_crowd(&d, n, 3);
     let log = d.join("e2e.hlog");
     std::fs::write(&log, "#a previous run's log\n").unwrap();
     let mut cfg = DaemonConfig::new("hcam");

@@ -203,12 +203,7 @@ fn the_web_view_draws_tracks_without_frames() {
     let Some(driver) = browser() else { return };
     let p = prefix("webnf");
     let dir = tmpdir("webnf");
-    assert!(bin()
-        .args(["sim", "--scene", "crowd", "--frames", "40", "--seed", "3", "--out"])
-        .arg(dir.join("crowd"))
-        .status()
-        .unwrap()
-        .success());
+    sim_crowd(&dir.join("crowd"), 40, 3);
     let daemon =
         Killed(daemon_bin().args(["--camera", "crowd", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap());
     let (web, base) = serve_web(&["--camera", "crowd", "--iox-prefix", &p]);

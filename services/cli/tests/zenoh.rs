@@ -114,15 +114,6 @@ fn replay(p: &str, camera: &str, det: &Path, fps: u32) -> Child {
     replay_for(p, camera, det, fps, 2)
 }
 
-fn sim(d: &Path, n: usize, seed: u64) {
-    let s = bin()
-        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", &seed.to_string(), "--out"])
-        .arg(d)
-        .status()
-        .unwrap();
-    assert!(s.success());
-}
-
 fn stop(mut c: Child) {
     signal(&c, Signal::TERM);
     let t0 = Instant::now();
@@ -167,7 +158,7 @@ fn a_remote_tap_receives_every_list_as_the_local_tap_does() {
     let d = tmpdir("zenoh-rows");
     let p = prefix("zrows");
     let n = 300;
-    sim(&d, n, 3);
+    sim_crowd(&d, n, 3);
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let daemon = daemon(&p, "cam0");
     let bridge = bridge(&p, "cam0", &ep);
@@ -296,7 +287,7 @@ fn the_bridge_and_its_remote_side_come_and_go() {
     let d = tmpdir("zenoh-faults");
     let p = prefix("zfault");
     let n = 900;
-    sim(&d, n, 4);
+    sim_crowd(&d, n, 4);
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let daemon = daemon(&p, "cam0");
     let b1 = bridge(&p, "cam0", &ep);
@@ -388,7 +379,7 @@ fn the_shipped_tls_configuration_carries_lists_to_a_consumer_that_logs_in() {
     let d = tmpdir("zenoh-tls");
     let p = prefix("ztls");
     let n = 120;
-    sim(&d, n, 5);
+    sim_crowd(&d, n, 5);
     certificates(&d);
     deployed(&d, "users.txt", &[]);
     let ep = format!("tls/localhost:{}", free_port());

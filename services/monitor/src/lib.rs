@@ -172,6 +172,21 @@ pub struct Sighting {
     pub matched: bool,
 }
 
+impl From<&gentrack::TrackOutput> for Sighting {
+    fn from(t: &gentrack::TrackOutput) -> Self {
+        let b = t.bbox;
+        Sighting {
+            id: t.id,
+            x: b.u,
+            y: b.v,
+            w: b.w,
+            h: b.h,
+            class_id: t.class_id,
+            matched: t.state != gentrack::TrackState::Weak,
+        }
+    }
+}
+
 impl From<&gentrack_wire::WireTrack> for Sighting {
     fn from(t: &gentrack_wire::WireTrack) -> Self {
         Sighting {

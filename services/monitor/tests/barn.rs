@@ -34,19 +34,7 @@ fn lying_and_zone_time_on_the_sim_barn() {
         let out =
             t.step(&FrameInput { frame: k as u64 + 1, detections: &f.detections, image: Some(img), image_size: None });
         let ts = k as f64 / fps;
-        let seen: Vec<Sighting> = out
-            .tracks
-            .iter()
-            .map(|o| Sighting {
-                id: o.id,
-                x: o.bbox.u,
-                y: o.bbox.v,
-                w: o.bbox.w,
-                h: o.bbox.h,
-                class_id: o.class_id,
-                matched: o.state != gentrack::TrackState::Weak,
-            })
-            .collect();
+        let seen: Vec<Sighting> = out.tracks.iter().map(Sighting::from).collect();
         for e in tracked.update(ts, &seen) {
             if let Event::Gone { animal, .. } = e {
                 closed.0.push(*animal);
@@ -120,19 +108,7 @@ fn the_herd_count_is_the_scene_count_in_every_second() {
         let out =
             t.step(&FrameInput { frame: k as u64 + 1, detections: &f.detections, image: Some(img), image_size: None });
         let ts = k as f64 / fps as f64;
-        let seen: Vec<Sighting> = out
-            .tracks
-            .iter()
-            .map(|o| Sighting {
-                id: o.id,
-                x: o.bbox.u,
-                y: o.bbox.v,
-                w: o.bbox.w,
-                h: o.bbox.h,
-                class_id: o.class_id,
-                matched: o.state != gentrack::TrackState::Weak,
-            })
-            .collect();
+        let seen: Vec<Sighting> = out.tracks.iter().map(Sighting::from).collect();
         ever.extend(seen.iter().map(|s| s.id));
         m.update(ts, &seen);
         if k % fps == 0 && k >= fps {

@@ -16,6 +16,16 @@ pub fn daemon_bin() -> Command {
     Command::new(PathBuf::from(env!("CARGO_BIN_EXE_gentrack")).with_file_name("gentrackd"))
 }
 
+/// `gentrack sim` of the crowd scene into `d`: `n` frames of scene `seed`.
+pub fn sim_crowd(d: &std::path::Path, n: usize, seed: u64) {
+    let s = bin()
+        .args(["sim", "--scene", "crowd", "--frames", &n.to_string(), "--seed", &seed.to_string(), "--out"])
+        .arg(d)
+        .status()
+        .unwrap();
+    assert!(s.success());
+}
+
 /// A fresh scratch folder for one test.
 pub fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("gentrack-test-{}-{name}", std::process::id()));
