@@ -83,16 +83,30 @@ pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option
     // the dead band of their prediction.
     let mut cands: Vec<(usize, f64, f64)> = Vec::new();
     let mut still = 0;
+    // The detections by x, so each track looks only at those within its reach (a slightly
+    // wider window, then the exact test); the pairs that pass are taken in the detections' own
+    // order, so the candidates are the same, in the same order, as from a scan of every one.
+    let mut by_u: Vec<usize> = (0..dets.len()).collect();
+    by_u.sort_by(|&a, &b| dets[a].u.total_cmp(&dets[b].u));
+    let us: Vec<f64> = by_u.iter().map(|&k| dets[k].u).collect();
+    let mut hits: Vec<usize> = Vec::new();
     for (i, p) in predicted.iter().enumerate() {
         let reach = SEARCH * p.h;
+        let slack = reach.abs() * 1e-6 + 1e-9;
+        let lo = us.partition_point(|&u| u < p.u - reach - slack);
+        let hi = us.partition_point(|&u| u <= p.u + reach + slack).max(lo);
+        let similar = |a: f64, b: f64| a <= b * SIZE_RATIO && b <= a * SIZE_RATIO;
+        hits.clear();
+        hits.extend(by_u[lo..hi].iter().copied().filter(|&k| {
+            let d = &dets[k];
+            (d.u - p.u).abs() < reach && (d.v - p.v).abs() < reach && similar(d.w, p.w) && similar(d.h, p.h)
+        }));
+        hits.sort_unstable();
         let mut here = false;
-        for d in dets {
+        for d in hits.iter().map(|&k| &dets[k]) {
             let (du, dv) = (d.u - p.u, d.v - p.v);
-            let similar = |a: f64, b: f64| a <= b * SIZE_RATIO && b <= a * SIZE_RATIO;
-            if du.abs() < reach && dv.abs() < reach && similar(d.w, p.w) && similar(d.h, p.h) {
-                cands.push((i, du, dv));
-                here |= du * du + dv * dv < (DEADBAND * p.w).powi(2);
-            }
+            cands.push((i, du, dv));
+            here |= du * du + dv * dv < (DEADBAND * p.w).powi(2);
         }
         still += here as usize;
     }
