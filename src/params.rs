@@ -373,6 +373,14 @@ group! {
         /// nothing measurable on sims and degraded MOT17 and still gains on TUD (Campus +1.3,
         /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames`.
         innovation: f64 = 0.03, Range::Unit;
+        /// Share of the reported size kept from the last frame while a track stays matched:
+        /// the reported width and height are a running mean of the detections' (the state
+        /// itself is the detection, eq. 22). A target's size changes slowly while a detector's
+        /// box jitters. Smoothing the state instead, or the centre too, cost moving-camera and
+        /// crowded runs (a lagging box); this changes no match. `loso.py`, 45 runs (suite,
+        /// moving-camera, sims) x 4 seeds: 0 52.17, 0.3 52.30, 0.5 52.26, 0.7 52.00 mean HOTA,
+        /// every held-out sequence level or better at 0.3. 0 reports the detection.
+        size_keep: f64 = 0.3, Range::HalfOpen(0.0, 1.0);
     }
 }
 
@@ -447,6 +455,7 @@ impl Params {
         p.velocity = Velocity { window: 1, size_share: 1.0 };
         p.appearance.template_keep = 0.0;
         p.output.innovation = 1.0;
+        p.output.size_keep = 0.0;
         p.camera.min_tracks = 0;
         p.camera.from_frames = 0;
         p

@@ -52,6 +52,8 @@ pub struct Track {
     pub recovered: bool,
     /// Running mean of the motion cost at this track's matches (see `params::Output::innovation`).
     pub innovation: f64,
+    /// The reported width and height while matched: a running mean (`output.size_keep`).
+    pub shown_size: (f64, f64),
 }
 
 /// Weight of the newest match in the running innovation mean.
@@ -79,6 +81,7 @@ impl Track {
             template: None,
             recovered: false,
             innovation: 0.0,
+            shown_size: (x[2], x[3]),
         }
     }
 
@@ -102,6 +105,7 @@ impl Track {
     pub fn warp(&mut self, w: &crate::camera::Warp) {
         self.x = w.state(&self.x);
         self.v = w.velocity(&self.v);
+        self.shown_size = (w.s * self.shown_size.0, w.s * self.shown_size.1);
         self.last_det = w.state(&self.last_det);
         for h in self.history.iter_mut() {
             h.1 = w.state(&h.1);
@@ -111,6 +115,16 @@ impl Track {
     /// The current box.
     pub fn bbox(&self) -> Bbox {
         Bbox::from_state(&self.x)
+    }
+
+    /// The box reported: while matched, the state's centre with the smoothed size
+    /// (`output.size_keep`); after a miss, the state.
+    pub fn shown(&self) -> Bbox {
+        let mut x = self.x;
+        if self.misses == 0 {
+            (x[2], x[3]) = self.shown_size;
+        }
+        Bbox::from_state(&x)
     }
 
     /// A match (eq. 22): the state becomes the detection; penalty and age reset. The measured
@@ -128,6 +142,9 @@ impl Track {
         let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
         self.v = clamp(&v, &(axis_scale(det) * p.motion.v_max));
         self.history.push_back((self.steps, d));
+        let keep = if self.misses == 0 && self.hits >= 2 { p.output.size_keep } else { 0.0 };
+        let (w, h) = self.shown_size;
+        self.shown_size = (d[2] + keep * (w - d[2]), d[3] + keep * (h - d[3]));
         self.x = d;
         self.last_det = d;
         self.pen = 0.0;

@@ -385,7 +385,7 @@ impl Tracker {
             });
             out.push(TrackOutput {
                 id,
-                bbox: t.bbox(),
+                bbox: t.shown(),
                 score: t.score,
                 class_id: t.class_id,
                 state: t.state,
