@@ -27,6 +27,7 @@ pub mod eval;
 pub mod fitness;
 pub mod frame_shift;
 pub mod geometry;
+pub mod jitter;
 pub mod mot;
 pub mod motion;
 pub mod params;

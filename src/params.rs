@@ -373,14 +373,16 @@ group! {
         /// nothing measurable on sims and degraded MOT17 and still gains on TUD (Campus +1.3,
         /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames`.
         innovation: f64 = 0.03, Range::Unit;
-        /// Share of the reported size kept from the last frame while a track stays matched:
-        /// the reported width and height are a running mean of the detections' (the state
-        /// itself is the detection, eq. 22). A target's size changes slowly while a detector's
-        /// box jitters. Smoothing the state instead, or the centre too, cost moving-camera and
-        /// crowded runs (a lagging box); this changes no match. `loso.py`, 45 runs (suite,
-        /// moving-camera, sims) x 4 seeds: 0 52.17, 0.3 52.30, 0.5 52.26, 0.7 52.00 mean HOTA,
-        /// every held-out sequence level or better at 0.3. 0 reports the detection.
-        size_keep: f64 = 0.3, Range::HalfOpen(0.0, 1.0);
+        /// The least share of a detection taken into the reported box of a matched track.
+        /// The reported box is the detections through an alpha filter whose gain per axis
+        /// comes from the detector's jitter measured on the tracks (the `jitter` module; the
+        /// state itself stays the detection, eq. 22, so no match changes). The filter predicts
+        /// with the track's velocity, not its own, so a gain near 0 (a target that never
+        /// changes speed) let the box drift (the rendered barn -0.7 HOTA). `loso.py`, 45 runs
+        /// (suite, moving-camera, sims) x 8 seeds, mean HOTA: 1 (off) 52.21, 0.7 52.51, 0.5
+        /// 52.58, 0.3 52.59, every held-out sequence level or better; the MOT17 detectors
+        /// measure 0.8-0.9, the sims' 0.4-0.7. 1 reports the detection.
+        min_gain: f64 = 0.3, Range::PositiveUnit;
     }
 }
 
@@ -455,7 +457,7 @@ impl Params {
         p.velocity = Velocity { window: 1, size_share: 1.0 };
         p.appearance.template_keep = 0.0;
         p.output.innovation = 1.0;
-        p.output.size_keep = 0.0;
+        p.output.min_gain = 1.0;
         p.camera.min_tracks = 0;
         p.camera.from_frames = 0;
         p

@@ -52,8 +52,9 @@ pub struct Track {
     pub recovered: bool,
     /// Running mean of the motion cost at this track's matches (see `params::Output::innovation`).
     pub innovation: f64,
-    /// The reported width and height while matched: a running mean (`output.size_keep`).
-    pub shown_size: (f64, f64),
+    /// The box reported while matched: the detections filtered by the detector's measured
+    /// jitter (the `jitter` module).
+    pub shown_box: State,
 }
 
 /// Weight of the newest match in the running innovation mean.
@@ -81,7 +82,7 @@ impl Track {
             template: None,
             recovered: false,
             innovation: 0.0,
-            shown_size: (x[2], x[3]),
+            shown_box: x,
         }
     }
 
@@ -105,7 +106,7 @@ impl Track {
     pub fn warp(&mut self, w: &crate::camera::Warp) {
         self.x = w.state(&self.x);
         self.v = w.velocity(&self.v);
-        self.shown_size = (w.s * self.shown_size.0, w.s * self.shown_size.1);
+        self.shown_box = w.state(&self.shown_box);
         self.last_det = w.state(&self.last_det);
         for h in self.history.iter_mut() {
             h.1 = w.state(&h.1);
@@ -117,14 +118,10 @@ impl Track {
         Bbox::from_state(&self.x)
     }
 
-    /// The box reported: while matched, the state's centre with the smoothed size
-    /// (`output.size_keep`); after a miss, the state.
+    /// The box reported: while matched, the filtered detections (`shown_box`); after a
+    /// miss, the state.
     pub fn shown(&self) -> Bbox {
-        let mut x = self.x;
-        if self.misses == 0 {
-            (x[2], x[3]) = self.shown_size;
-        }
-        Bbox::from_state(&x)
+        Bbox::from_state(if self.misses == 0 { &self.shown_box } else { &self.x })
     }
 
     /// A match (eq. 22): the state becomes the detection; penalty and age reset. The measured
@@ -142,9 +139,6 @@ impl Track {
         let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
         self.v = clamp(&v, &(axis_scale(det) * p.motion.v_max));
         self.history.push_back((self.steps, d));
-        let keep = if self.misses == 0 && self.hits >= 2 { p.output.size_keep } else { 0.0 };
-        let (w, h) = self.shown_size;
-        self.shown_size = (d[2] + keep * (w - d[2]), d[3] + keep * (h - d[3]));
         self.x = d;
         self.last_det = d;
         self.pen = 0.0;

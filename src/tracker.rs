@@ -169,6 +169,8 @@ pub struct Tracker {
     generation: u64,
     /// The last frame's small grey picture, for the camera's shift read from the pixels.
     thumb: Option<crate::frame_shift::Thumb>,
+    /// The detector's jitter, measured from the tracks.
+    jitter: crate::jitter::Jitter,
 }
 
 /// Particle sampling and PSO of every track for one frame (see [`Tracker::prepare`]).
@@ -197,6 +199,7 @@ impl Tracker {
             frames_seen: 0,
             generation: 0,
             thumb: None,
+            jitter: Default::default(),
         })
     }
 
@@ -218,6 +221,7 @@ impl Tracker {
         self.frames_seen = 0;
         self.generation += 1;
         self.thumb = None;
+        self.jitter = Default::default();
     }
 
     /// One frame on the calling thread.
@@ -333,7 +337,11 @@ impl Tracker {
         let p = &self.params;
         let assoc = associate(&self.tracks, &plans, &predicted, &dets, p);
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
-        update(&mut self.tracks, &assoc, &plans, &dets, image.as_ref(), p);
+        let gains = self.jitter.gains(p.output.min_gain);
+        let samples = update(&mut self.tracks, &assoc, &plans, &dets, image.as_ref(), gains, p);
+        for s in &samples {
+            self.jitter.add([&s[0], &s[1], &s[2], &s[3]]);
+        }
         if p.variant == Variant::Super {
             adjust_by_neighbours(&mut self.tracks, &before, p);
         }
@@ -517,8 +525,10 @@ fn update(
     plans: &[Plan],
     dets: &[Detection],
     image: Option<&ImageView<'_>>,
+    gains: [f64; 4],
     p: &Params,
-) {
+) -> Vec<[State; 4]> {
+    let mut samples = Vec::new();
     let mut feat = Vec::new();
     for (i, t) in tracks.iter_mut().enumerate() {
         t.steps += 1;
@@ -526,7 +536,14 @@ fn update(
             Some(q) => {
                 let d = &dets[q.det];
                 t.observe_innovation(q.motion);
+                let shown = (t.misses == 0).then(|| predict(&t.shown_box, &t.v, p));
                 t.strong(&d.bbox, d.score, d.class_id, p);
+                let h = &t.history;
+                let n = h.len();
+                if n >= 4 && h[n - 1].0 - h[n - 4].0 == 3 {
+                    samples.push([h[n - 4].1, h[n - 3].1, h[n - 2].1, h[n - 1].1]);
+                }
+                t.shown_box = crate::jitter::filter(shown, &t.x, gains);
                 if let Some(img) = image {
                     hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
                     t.learn_template(&feat, p.appearance.template_keep);
@@ -538,6 +555,7 @@ fn update(
             },
         }
     }
+    samples
 }
 
 /// Super's neighbour adjustment of weak tracks (eq. 31). Neighbours stand where strong ones
