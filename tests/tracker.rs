@@ -97,11 +97,11 @@ fn a_shaking_camera_is_followed_from_the_frames() {
     assert!(with.idsw < without.idsw, "{} vs {}", with.idsw, without.idsw);
 }
 
-// Measured after the rules that failed leave-one-sequence-out were removed (size and report
-// smoothing, birth containment): the sims' jittered boxes had gained most from the smoothing.
-const CROWD_HOTA: f64 = 82.3;
+// Measured with the reported boxes filtered by the measured jitter (`output.min_gain`): the
+// sims' jittered boxes gain about 3 HOTA from it.
+const CROWD_HOTA: f64 = 85.7;
 const CROWD_IDF1: f64 = 95.7;
-const BARN_HOTA: f64 = 84.7;
+const BARN_HOTA: f64 = 87.2;
 const BARN_IDF1: f64 = 98.2;
 
 #[test]
