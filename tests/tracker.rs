@@ -97,6 +97,20 @@ fn a_shaking_camera_is_followed_from_the_frames() {
     assert!(with.idsw < without.idsw, "{} vs {}", with.idsw, without.idsw);
 }
 
+/// The reported boxes of a jittery detector are filtered (`output.min_gain`, `src/jitter.rs`):
+/// closer to the truth than the detections, with the same matches.
+#[test]
+fn jittery_boxes_are_reported_smoothed() {
+    let seq = generate(Scene::Crowd, 300, 23);
+    let mut raw = Params::default();
+    raw.output.min_gain = 1.0;
+    let filtered = score(&seq, &run_with(&seq, Params::default(), 0, 1, false));
+    let detections = score(&seq, &run_with(&seq, raw, 0, 1, false));
+    eprintln!("crowd HOTA filtered {} / as detected {}", filtered.hota, detections.hota);
+    assert!(filtered.hota > detections.hota + 1.0, "{} vs {}", filtered.hota, detections.hota);
+    assert_eq!(filtered.idsw, detections.idsw, "the filter changes no match");
+}
+
 // Measured with the reported boxes filtered by the measured jitter (`output.min_gain`): the
 // sims' jittered boxes gain about 3 HOTA from it.
 const CROWD_HOTA: f64 = 85.7;
