@@ -31,7 +31,7 @@ pub struct Jitter {
 impl Jitter {
     /// Adds one track's four consecutive matched states (oldest first), normalised by the
     /// latest box's size.
-    pub fn add(&mut self, d: [&State; 4]) {
+    pub fn add(&mut self, d: &[State; 4]) {
         let (w, h) = (d[3][2].max(1.0), d[3][3].max(1.0));
         let scale = [w, h, w, h];
         self.n += 1.0;
@@ -96,7 +96,7 @@ mod tests {
             seen.push(State::new(z, z, 100.0, 100.0));
             if seen.len() >= 4 {
                 let n = seen.len();
-                j.add([&seen[n - 4], &seen[n - 3], &seen[n - 2], &seen[n - 1]]);
+                j.add(&[seen[n - 4], seen[n - 3], seen[n - 2], seen[n - 1]]);
             }
         }
         j.gains(0.0)

@@ -339,9 +339,7 @@ impl Tracker {
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
         let gains = self.jitter.gains(p.output.min_gain);
         let samples = update(&mut self.tracks, &assoc, &plans, &dets, image.as_ref(), gains, p);
-        for s in &samples {
-            self.jitter.add([&s[0], &s[1], &s[2], &s[3]]);
-        }
+        samples.iter().for_each(|s| self.jitter.add(s));
         if p.variant == Variant::Super {
             adjust_by_neighbours(&mut self.tracks, &before, p);
         }
