@@ -23,6 +23,7 @@
 pub mod appearance;
 pub mod association;
 pub mod camera;
+pub mod choice;
 pub mod eval;
 pub mod fitness;
 pub mod frame_shift;
@@ -39,6 +40,7 @@ pub mod track;
 pub mod tracker;
 
 pub use appearance::{ImageView, PixelFormat};
+pub use choice::UnknownChoice;
 pub use geometry::{Bbox, State};
 pub use params::{ParamError, Params, Variant};
 pub use trace::{Trace, TrackTrace};

@@ -39,13 +39,13 @@ impl Variant {
 }
 
 impl std::str::FromStr for Variant {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.to_ascii_lowercase().as_str() {
             "simple" => Ok(Variant::Simple),
             "strengthen" => Ok(Variant::Strengthen),
             "super" => Ok(Variant::Super),
-            o => Err(format!("unknown variant '{o}' (expected simple, strengthen or super)")),
+            o => Err(crate::choice::UnknownChoice::new("variant", o, "simple, strengthen or super")),
         }
     }
 }

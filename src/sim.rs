@@ -28,12 +28,12 @@ pub enum Scene {
 }
 
 impl std::str::FromStr for Scene {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.to_ascii_lowercase().as_str() {
             "crowd" => Ok(Scene::Crowd),
             "barn" => Ok(Scene::Barn),
-            o => Err(format!("unknown scene '{o}' (expected crowd or barn)")),
+            o => Err(crate::choice::UnknownChoice::new("scene", o, "crowd or barn")),
         }
     }
 }
@@ -55,14 +55,14 @@ pub enum CameraPath {
 }
 
 impl std::str::FromStr for CameraPath {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.to_ascii_lowercase().as_str() {
             "static" => Ok(CameraPath::Static),
             "pan" => Ok(CameraPath::Pan),
             "zoom" => Ok(CameraPath::Zoom),
             "shake" => Ok(CameraPath::Shake),
-            o => Err(format!("unknown camera '{o}' (expected static, pan, zoom or shake)")),
+            o => Err(crate::choice::UnknownChoice::new("camera", o, "static, pan, zoom or shake")),
         }
     }
 }

@@ -21,12 +21,12 @@ pub enum Benchmark {
 }
 
 impl std::str::FromStr for Benchmark {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         match s.to_ascii_lowercase().as_str() {
             "mot17" | "mot16" | "mot20" => Ok(Benchmark::Mot17),
             "mot15" => Ok(Benchmark::Mot15),
-            o => Err(format!("unknown benchmark '{o}' (expected mot17 or mot15)")),
+            o => Err(crate::choice::UnknownChoice::new("benchmark", o, "mot17 or mot15")),
         }
     }
 }

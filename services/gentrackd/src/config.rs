@@ -66,7 +66,7 @@ pub fn parse(text: &str, prefix_override: Option<String>) -> Result<Vec<DaemonCo
         d.iox_prefix = prefix.clone();
         d.stats_interval = stats;
         if let Some(v) = c.variant {
-            d.variant = v.parse().map_err(at)?;
+            d.variant = v.parse().map_err(|e: gentrack::UnknownChoice| at(e.to_string()))?;
         }
         d.seed = c.seed.unwrap_or(0);
         d.threads = c.threads.unwrap_or(1);
