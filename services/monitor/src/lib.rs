@@ -227,6 +227,12 @@ pub struct Animal {
     /// found it again under a new id, so it no longer counts as present.
     #[serde(skip)]
     replaced: bool,
+    /// When `replaced` was set.
+    #[serde(skip)]
+    replaced_s: f64,
+    /// The match before the last one (`last_matched_s`).
+    #[serde(skip)]
+    prev_matched_s: f64,
     /// Lists in which a detection backed this id, and the last time, place and size one did:
     /// what counts for presence (see [`Monitor::summary`]).
     #[serde(skip)]
@@ -340,10 +346,15 @@ impl Monitor {
             a.last_pos = (o.x, o.y);
             a.last_size = (o.w, o.h);
             if o.matched {
-                // Shown again on a detection: it is an animal of its own after all.
-                a.replaced = false;
+                a.prev_matched_s = if a.matches > 0 { a.last_matched_s } else { f64::NEG_INFINITY };
                 a.matches = a.matches.saturating_add(1);
                 a.last_matched_s = t_s;
+                // Matched in two lists within `present_s` after it was replaced, it is an animal
+                // of its own after all. One match is not enough: a lost track coasting on
+                // picks up a false detection or a neighbour's now and then.
+                if a.replaced && a.prev_matched_s > a.replaced_s && t_s - a.prev_matched_s <= s.present_s {
+                    a.replaced = false;
+                }
                 a.matched_pos = (o.x, o.y);
                 a.matched_size = (o.w, o.h);
             }
@@ -420,6 +431,7 @@ impl Monitor {
                 });
             if let Some(a) = near {
                 a.replaced = true;
+                a.replaced_s = t_s;
             }
         }
         let gone: Vec<u64> =
@@ -610,9 +622,12 @@ mod tests {
         }
         let s = m.summary(2.0);
         assert_eq!((s.animals, s.followed), (1, 3));
-        // Matched again on a detection, id 1 is an animal of its own after all.
+        // Matched once more, id 1 may have picked up a false detection; matched in a second
+        // list soon after, it is an animal of its own after all.
         m.update(2.1, &[at(1, 200.0, true), at(2, 105.0, true)]);
-        assert_eq!(m.summary(2.1).animals, 2);
+        assert_eq!(m.summary(2.1).animals, 1);
+        m.update(2.2, &[at(1, 201.0, true), at(2, 105.0, true)]);
+        assert_eq!(m.summary(2.2).animals, 2);
     }
 
     #[test]

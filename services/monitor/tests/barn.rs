@@ -85,17 +85,11 @@ fn lying_and_zone_time_on_the_sim_barn() {
     assert!(a.animals + 1 >= b.animals && 2 * a.animals <= 3 * b.animals, "{} vs {} animals", a.animals, b.animals);
 }
 
-/// The demo's barn (seed 1, 900 frames at 15 fps), tracked from its rendered frames as the demo
-/// does: after a second of warm-up the animals present now are the cows in the scene, give or
-/// take one, in every second, and exactly in nine seconds of ten. (The ids ever seen, which
-/// the count used to show, reach 21 for the 12 cows; counting every id shown within the last
-/// two seconds was wrong in 9 of these 59 seconds, counting only ids backed by a detection
-/// in 4.) What is left are duplicate tracks the tracker keeps on one cow for a few seconds
-/// (at 38-43 s here), each matched to a detection of its own: the count cannot tell them from
-/// two cows side by side.
-#[test]
-fn the_herd_count_is_the_scene_count_in_every_second() {
-    let seq = generate(Scene::Barn, 900, 1);
+/// The seconds (after a second of warm-up) in which the animals present now were not the cows
+/// in the scene, as (second, counted, true), for the barn of `seed` (900 frames at 15 fps)
+/// tracked from its rendered frames as the demo does.
+fn wrong_seconds(seed: u64) -> Vec<(usize, usize, usize)> {
+    let seq = generate(Scene::Barn, 900, seed);
     let fps = seq.fps as usize;
     let mut m = Monitor::new(Settings::default()).unwrap();
     let mut t = Tracker::new(Params::default(), 0).unwrap();
@@ -118,8 +112,32 @@ fn the_herd_count_is_the_scene_count_in_every_second() {
             }
         }
     }
-    eprintln!("ids ever seen {}, cows {}", ever.len(), seq.frames[0].gt.len());
-    eprintln!("seconds where the count was wrong (second, counted, true): {wrong:?}");
-    assert!(wrong.iter().all(|&(_, got, want)| got.abs_diff(want) <= 1), "{wrong:?}");
-    assert!(wrong.len() * 10 <= 59, "{} of 59 seconds wrong: {wrong:?}", wrong.len());
+    eprintln!("barn {seed}: ids ever seen {}, cows {}", ever.len(), seq.frames[0].gt.len());
+    eprintln!("barn {seed}: seconds where the count was wrong (second, counted, true): {wrong:?}");
+    wrong
+}
+
+/// The demo's barn (seed 1): the animals present now are the cows in the scene in every one of
+/// its 59 seconds after warm-up. (The ids ever seen, which the count used to show, reach 21 for
+/// the 12 cows.) Before a replaced id needed two matches to count again, a lost track that
+/// picked up one false detection made it 13 in 4 seconds.
+#[test]
+fn the_herd_count_is_the_scene_count_in_every_second() {
+    let wrong = wrong_seconds(1);
+    assert!(wrong.is_empty(), "{wrong:?}");
+}
+
+/// Other barns (seeds 2 and 3): the count is within one in every second and exact in nine of
+/// ten. What is left are tracks the tracker keeps on one cow while two overlap (both matched
+/// to detections of their own, which the count cannot tell from two cows side by side), and a
+/// cow hidden behind another for longer than `present_s`. Over seeds 1-8 the count was wrong
+/// in 66 of 472 seconds (86 when one match brought a replaced id back); 35 of them are seed 7's
+/// cow lying unseen behind another for half a minute.
+#[test]
+fn the_herd_count_is_within_one_on_other_barns() {
+    for seed in [2, 3] {
+        let wrong = wrong_seconds(seed);
+        assert!(wrong.iter().all(|&(_, got, want)| got.abs_diff(want) <= 1), "seed {seed}: {wrong:?}");
+        assert!(wrong.len() * 10 <= 59, "seed {seed}: {} of 59 seconds wrong: {wrong:?}", wrong.len());
+    }
 }
