@@ -347,6 +347,8 @@ struct Follow<'a> {
     extent: (f64, f64),
     last_copy: Option<Instant>,
     last_stats: u64,
+    /// The stream the track ids belong to (`stream_epoch`): ids restart at 1 with a new one.
+    epoch: u64,
 }
 
 /// The camera thread: follows every camera until `stop`.
@@ -380,6 +382,7 @@ fn follow(
             extent: (0.0, 0.0),
             last_copy: None,
             last_stats: 0,
+            epoch: 0,
         });
     }
     let mut file = match &herd {
@@ -473,6 +476,19 @@ fn take_frames(f: &mut Follow<'_>, max_width: usize) {
 /// Takes one track list into the view: boxes, trails, herd numbers.
 fn list(f: &mut Follow<'_>, l: &wire::peer::TrackList, seen: &mut HashMap<u64, Instant>, present_s: f64) {
     let now = Instant::now();
+    if l.header.stream_epoch != f.epoch {
+        // A new stream (a restarted detector or daemon): its id 1 is not the old id 1, so
+        // trails, presence and the monitor's records start again.
+        if f.epoch != 0 {
+            f.trails.clear();
+            seen.clear();
+            f.extent = (0.0, 0.0);
+            if let Some(m) = f.monitor.as_mut() {
+                m.new_stream(l.header.capture_ns as f64 / 1e9);
+            }
+        }
+        f.epoch = l.header.stream_epoch;
+    }
     let mut tracks = Vec::with_capacity(l.tracks.len());
     let ids: std::collections::HashSet<u64> = l.tracks.iter().map(|t| t.id).collect();
     f.trails.retain(|id, _| ids.contains(id));

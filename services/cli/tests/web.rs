@@ -236,6 +236,46 @@ fn the_web_view_draws_tracks_without_frames() {
     assert!(strong >= 8 && drawn * 10 >= strong * 9 && moved * 10 <= strong * 2, "{drawn} {strong} {moved}");
 }
 
+/// A restarted detector starts a new stream whose ids begin at 1 again: the view's trails
+/// and herd start again with it, so the new id 1 does not carry on the old id 1's trail.
+/// (No browser needed: the page's data is read as JSON.)
+#[test]
+fn a_new_stream_starts_the_view_again() {
+    let p = prefix("webns");
+    let dir = tmpdir("webns");
+    sim_crowd(&dir.join("a"), 90, 3);
+    sim_crowd(&dir.join("b"), 12, 5);
+    let daemon =
+        Killed(daemon_bin().args(["--camera", "crowd", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap());
+    let (web, base) = serve_web(&["--camera", "crowd", "--iox-prefix", &p, "--monitor", "live"]);
+    let state = || -> serde_json::Value {
+        ureq::get(&format!("{base}/camera/crowd/state")).call().unwrap().into_json().unwrap()
+    };
+    for (run, frames) in [("a", 90), ("b", 12)] {
+        let replay = bin()
+            .args(["replay", "--camera", "crowd", "--fps", "30", "--iox-prefix", &p, "--det"])
+            .arg(dir.join(run).join("det.txt"))
+            .spawn()
+            .unwrap();
+        assert!(wait(replay, Duration::from_secs(60)).success());
+        let t0 = Instant::now();
+        while state()["frame_id"] != frames {
+            assert!(t0.elapsed() < Duration::from_secs(20), "the view did not reach the last list of {run}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    let s = state();
+    drop((web, daemon));
+    let tracks = s["tracks"].as_array().unwrap();
+    assert!(!tracks.is_empty(), "{s}");
+    for t in tracks {
+        let trail = t["trail"].as_array().unwrap().len();
+        assert!(trail <= 12, "track {} has a trail of {trail} points after a 12-list stream", t["id"]);
+    }
+    // The monitor's count is of the new stream's animals only.
+    assert!(s["present"].as_u64().unwrap() <= tracks.len() as u64, "{s}");
+}
+
 /// `gentrack web ARGS` on a free loopback port, and the address it prints.
 fn serve_web(args: &[&str]) -> (Killed, String) {
     let mut web = bin().args(["web", "--listen", "127.0.0.1:0"]).args(args).stdout(Stdio::piped()).spawn().unwrap();

@@ -445,6 +445,15 @@ impl Monitor {
         ev
     }
 
+    /// A new stream of track lists (a restarted detector or daemon: its ids start at 1 again
+    /// and name other animals): every open record is closed, with its final record as a
+    /// `Gone` event, so that no new id is added to an old animal's record.
+    pub fn new_stream(&mut self, t_s: f64) -> Vec<Event> {
+        self.zone_entered.clear();
+        self.last_t = None;
+        std::mem::take(&mut self.animals).into_values().map(|a| Event::Gone { t_s, animal: Box::new(a) }).collect()
+    }
+
     /// Whether `a` counts as present at `t_s`: backed by a detection within `present_s`, in at
     /// least two lists (one list's match is as likely a false detection as an animal), and not
     /// replaced by a newer id. A weak track's box is the tracker's guess, which may drift off
@@ -628,6 +637,24 @@ mod tests {
         assert_eq!(m.summary(2.1).animals, 1);
         m.update(2.2, &[at(1, 201.0, true), at(2, 105.0, true)]);
         assert_eq!(m.summary(2.2).animals, 2);
+    }
+
+    #[test]
+    fn a_new_stream_closes_every_record() {
+        let mut m = Monitor::new(settings()).unwrap();
+        let at = |id, x| Sighting { id, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched: true };
+        for k in 0..10 {
+            m.update(k as f64 / 10.0, &[at(1, 100.0), at(2, 300.0)]);
+        }
+        let gone = m.new_stream(1.0);
+        assert_eq!(gone.len(), 2);
+        assert!(gone.iter().all(|e| matches!(e, Event::Gone { .. })));
+        // Id 1 of the new stream is another animal: a record of its own, from this list on.
+        m.update(1.1, &[at(1, 600.0)]);
+        let s = m.summary(1.1);
+        assert_eq!(s.followed, 1);
+        assert_eq!(s.per_animal[0].first_seen_s, 1.1);
+        assert_eq!(s.per_animal[0].distance_px, 0.0);
     }
 
     #[test]

@@ -77,7 +77,8 @@ fn run(a: Args) -> Result<()> {
         )),
         None => Box::new(std::io::stdout()),
     };
-    let mut f = Follow { monitor, out, every: a.summary_every, next_summary: None, t_last: 0.0, failed: None };
+    let mut f =
+        Follow { monitor, out, every: a.summary_every, next_summary: None, t_last: 0.0, failed: None, epoch: 0 };
     let dropped = if remote(&a) { follow_remote(&a, &mut f)? } else { follow_local(&a, &mut f)? };
     if let Some(e) = f.failed.take() {
         return Err(e);
@@ -104,6 +105,8 @@ struct Follow {
     next_summary: Option<f64>,
     t_last: f64,
     failed: Option<anyhow::Error>,
+    /// The stream the ids belong to (`stream_epoch`).
+    epoch: u64,
 }
 
 impl Follow {
@@ -115,8 +118,12 @@ impl Follow {
         let t = l.header.capture_ns as f64 / 1e9;
         self.t_last = t;
         let seen: Vec<Sighting> = l.tracks.iter().map(Sighting::from).collect();
+        let prev = std::mem::replace(&mut self.epoch, l.header.stream_epoch);
+        let restart = prev != 0 && prev != l.header.stream_epoch;
         let write = || -> Result<()> {
-            for e in self.monitor.update(t, &seen) {
+            // A restarted detector or daemon: its ids name other animals, so the old records close.
+            let closed = if restart { self.monitor.new_stream(t) } else { Vec::new() };
+            for e in closed.into_iter().chain(self.monitor.update(t, &seen)) {
                 let mut v = serde_json::to_value(&e)?;
                 v["time"] = time.clone().into();
                 writeln!(self.out, "{v}")?;
