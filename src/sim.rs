@@ -103,6 +103,36 @@ impl View {
     }
 }
 
+/// What makes a rendered scene hard for appearance. All off (the default) is the scene as it
+/// was before these existed, to the bit.
+///
+/// The renderer's assumptions: a target is a box of its own texture, drawn over the
+/// background and over targets farther away (the lower edge is the depth); posts stand in
+/// front of everything; light is one gain for the frame and a shadow band; blur smears a
+/// target's texture along its motion within its box (its outline stays sharp), the shutter
+/// open for the whole frame. The detector does not see pixels: it misses a target more often
+/// the less of it is visible (other targets and posts), as on the plain scenes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Conditions {
+    /// Targets that look alike: a herd of Holsteins (white with black patches, only where the
+    /// patches lie differs) or a crowd in the same dark clothes (stripes of one direction and
+    /// width, colours a few levels apart).
+    pub alike: bool,
+    /// The light changes: the whole frame brightens and darkens by a quarter over 8 s, and a
+    /// shadow band a quarter of the width (a cloud, a door's shade) crosses the frame every 6 s.
+    pub lighting: bool,
+    /// Motion blur: each target's texture averaged along its image motion over the frame.
+    pub blur: bool,
+    /// Posts: four upright posts in front of the scene (a barn's stall posts, a street's
+    /// lamp posts), fixed in the world, that hide whatever walks behind them.
+    pub posts: bool,
+}
+
+impl Conditions {
+    /// Every condition on.
+    pub const HARD: Conditions = Conditions { alike: true, lighting: true, blur: true, posts: true };
+}
+
 /// One view per frame (index 0 is frame 1) for `path`, seeded apart from the scene so that a
 /// still camera gives the same scene as before cameras existed.
 pub fn camera_views(path: CameraPath, frames: usize, width: usize, height: usize, seed: u64) -> Vec<View> {
@@ -161,6 +191,8 @@ pub struct SimFrame {
 /// A generated sequence.
 #[derive(Debug, Clone)]
 pub struct Sequence {
+    /// What the sequence shows.
+    pub scene: Scene,
     /// Image width.
     pub width: usize,
     /// Image height.
@@ -173,6 +205,10 @@ pub struct Sequence {
     pub views: Vec<View>,
     /// Seed of the scene (also keys the rendered background).
     pub seed: u64,
+    /// What makes the rendered frames hard (see [`Conditions`]).
+    pub conditions: Conditions,
+    /// The posts in front of the scene (with `conditions.posts`): world boxes.
+    pub posts: Vec<Bbox>,
 }
 
 #[derive(Debug, Clone)]
@@ -218,12 +254,19 @@ pub fn generate(scene: Scene, frames: usize, seed: u64) -> Sequence {
 
 /// Generates `frames` frames of `scene` from `seed`, seen by a camera moving along `camera`.
 pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath) -> Sequence {
+    generate_in(scene, frames, seed, camera, Conditions::default())
+}
+
+/// [`generate_with`] under `conditions` (see [`Conditions`]).
+pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, conditions: Conditions) -> Sequence {
     let (width, height, fps) = match scene {
         Scene::Crowd => (1920usize, 1080usize, 30u32),
         Scene::Barn => (1280, 720, 15),
     };
     let views = camera_views(camera, frames, width, height, seed);
     let (wf, hf) = (width as f64, height as f64);
+    let posts = if conditions.posts { place_posts(wf, hf, seed) } else { Vec::new() };
+    let mut post_rng = Stream::keyed(seed, 0, 0, 0x9058);
     let mut rng = Stream::keyed(seed, 0, 0, 0x5eed);
     let mut agents: Vec<Agent> = Vec::new();
     let mut next_id = 1u64;
@@ -330,6 +373,7 @@ pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath)
         // Ground truth with visibility from depth order.
         let boxes: Vec<Bbox> = agents.iter().map(|a| view.bbox(&a.bbox(scene, hf), wf, hf)).collect();
         let mut frame = SimFrame::default();
+        let mut plain_vis: Vec<(u64, f64)> = Vec::new();
         for (i, a) in agents.iter().enumerate() {
             let b = boxes[i];
             let [x0, y0, w, h] = b.to_tlwh();
@@ -347,7 +391,11 @@ pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath)
                 }
             }
             let inside = (cx1 - cx0) * (cy1 - cy0) / (w * h);
-            let visibility = clamp01(inside - covered);
+            // What the posts hide, kept apart so that the scene's own draws stay as without
+            // posts (the same walks, the same detector noise).
+            let behind: f64 = posts.iter().map(|p| b.intersection(&view.bbox(p, wf, hf)) / (b.w * b.h)).sum();
+            plain_vis.push((a.id, clamp01(inside - covered)));
+            let visibility = clamp01(inside - covered - behind);
             let class_id = if scene == Scene::Barn && a.mode == 2 { 2 } else { 1 };
             frame.gt.push(GtObject { id: a.id, bbox: b, class_id, visibility, texture: a.texture });
         }
@@ -362,10 +410,13 @@ pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath)
         for g in &frame.gt {
             let a = agents.iter().find(|a| a.id == g.id).expect("agent of gt");
             let vis = gt_by_id.iter().find(|x| x.0 == g.id).map(|x| x.1).unwrap_or(0.0);
-            let miss = if a.bad { 0.9 } else { 0.08 + 0.85 * (1.0 - vis).powi(2) };
-            if rng.uniform() < miss {
+            let miss_at = |vis: f64| if a.bad { 0.9 } else { 0.08 + 0.85 * (1.0 - vis).powi(2) };
+            let plain = plain_vis.iter().find(|x| x.0 == g.id).map_or(vis, |x| x.1);
+            if rng.uniform() < miss_at(plain) {
                 continue;
             }
+            // Behind a post: missed as often as the visibility says, from a draw of its own.
+            let hidden = vis < plain && post_rng.uniform() >= (1.0 - miss_at(vis)) / (1.0 - miss_at(plain));
             let b = g.bbox;
             let jb = Bbox {
                 u: b.u + rng.normal() * 0.04 * b.w,
@@ -374,7 +425,9 @@ pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath)
                 h: (b.h * (1.0 + rng.normal() * 0.05)).max(4.0),
             };
             let score = clamp01(0.35 + 0.5 * vis + rng.normal() * 0.08).max(0.05);
-            frame.detections.push(Detection { bbox: jb, score, class_id: g.class_id });
+            if !hidden {
+                frame.detections.push(Detection { bbox: jb, score, class_id: g.class_id });
+            }
         }
         let n_fp = if rng.uniform() < 0.4 { 1 } else { 0 } + if rng.uniform() < 0.1 { 1 } else { 0 };
         for _ in 0..n_fp {
@@ -387,7 +440,21 @@ pub fn generate_with(scene: Scene, frames: usize, seed: u64, camera: CameraPath)
         }
         out.push(frame);
     }
-    Sequence { width, height, fps, frames: out, views, seed }
+    Sequence { scene, width, height, fps, frames: out, views, seed, conditions, posts }
+}
+
+/// Four upright posts spread over the width, each 2-4 % of it wide, reaching above and below
+/// the frame (so a moving camera does not show their ends).
+fn place_posts(wf: f64, hf: f64, seed: u64) -> Vec<Bbox> {
+    let mut rng = Stream::keyed(seed, 0, 0, 0x9057);
+    (0..4)
+        .map(|k| Bbox {
+            u: wf * (0.125 + 0.25 * k as f64 + 0.08 * rng.symmetric()),
+            v: hf / 2.0,
+            w: wf * (0.02 + 0.02 * rng.uniform()),
+            h: hf * 2.0,
+        })
+        .collect()
 }
 
 impl Sequence {
@@ -453,26 +520,134 @@ pub fn render(seq: &Sequence, index: usize, buf: &mut Vec<u8>) {
     }
     let mut objs: Vec<&GtObject> = seq.frames[index].gt.iter().collect();
     objs.sort_by(|a, b| (a.bbox.v + a.bbox.h / 2.0).total_cmp(&(b.bbox.v + b.bbox.h / 2.0)));
+    let c = seq.conditions;
+    let before = index.checked_sub(1).map(|k| &seq.frames[k].gt);
     for o in objs {
-        let t = o.texture;
-        let c1 = [(t & 0xff) as u8, ((t >> 8) & 0xff) as u8, ((t >> 16) & 0xff) as u8];
-        let c2 = [255 - c1[0], 255 - c1[1] / 2, 255 - c1[2]];
-        let angle = ((t >> 24) & 0xff) as f64 / 255.0 * std::f64::consts::PI;
-        let period = 6.0 + ((t >> 32) & 0xf) as f64;
-        let (ca, sa) = (angle.cos(), angle.sin());
+        let look = Look::new(o.texture, c.alike.then_some(seq.scene));
         let [x0, y0, bw, bh] = o.bbox.to_tlwh();
+        // Texture coordinates are in the world, so a zoom scales the texture too.
+        let (tw, th) = (bw / view.s, bh / view.s);
+        // Blur: the texture's image motion since the last frame, in texture pixels.
+        let motion = before
+            .filter(|_| c.blur)
+            .and_then(|gt| gt.iter().find(|g| g.id == o.id))
+            .map(|g| ((o.bbox.u - g.bbox.u) / view.s, (o.bbox.v - g.bbox.v) / view.s))
+            .unwrap_or((0.0, 0.0));
+        let taps = (motion.0.hypot(motion.1).ceil() as usize).clamp(1, 16);
         let xs = x0.max(0.0) as usize;
         let ys = y0.max(0.0) as usize;
         let xe = ((x0 + bw).min(w as f64)).max(0.0) as usize;
         let ye = ((y0 + bh).min(h as f64)).max(0.0) as usize;
         for y in ys..ye {
             for x in xs..xe {
-                // Texture coordinates in the world, so a zoom scales the stripes too.
                 let (lx, ly) = ((x as f64 - x0) / view.s, (y as f64 - y0) / view.s);
-                let s = ((lx * ca + ly * sa) / period).floor() as i64;
-                let c = if s.rem_euclid(2) == 0 { c1 } else { c2 };
                 let i = (y * w + x) * 3;
-                buf[i..i + 3].copy_from_slice(&c);
+                if taps == 1 {
+                    buf[i..i + 3].copy_from_slice(&look.at(lx, ly, tw, th));
+                    continue;
+                }
+                let mut sum = [0u32; 3];
+                for k in 0..taps {
+                    let f = k as f64 / taps as f64;
+                    let px = look.at(lx - f * motion.0, ly - f * motion.1, tw, th);
+                    (0..3).for_each(|ch| sum[ch] += px[ch] as u32);
+                }
+                (0..3).for_each(|ch| buf[i + ch] = (sum[ch] / taps as u32) as u8);
+            }
+        }
+    }
+    for post in &seq.posts {
+        let [x0, _, pw, _] = view.bbox(post, w as f64, h as f64).to_tlwh();
+        let xs = x0.max(0.0) as usize;
+        let xe = ((x0 + pw).min(w as f64)).max(0.0) as usize;
+        for y in 0..h {
+            for x in xs..xe {
+                // A round post: lit on its left side.
+                let shade = 1.0 - 0.5 * (x as f64 - x0) / pw;
+                let i = (y * w + x) * 3;
+                buf[i..i + 3].copy_from_slice(&[(120.0 * shade) as u8, (95.0 * shade) as u8, (70.0 * shade) as u8]);
+            }
+        }
+    }
+    if c.lighting {
+        light(seq, index, buf);
+    }
+}
+
+/// The light of frame `index`: a gain over the frame times a shadow band crossing it.
+fn light(seq: &Sequence, index: usize, buf: &mut [u8]) {
+    use std::f64::consts::TAU;
+    let (w, fps) = (seq.width as f64, seq.fps as f64);
+    let t = (index + 1) as f64;
+    let phase = (seq.seed % 628) as f64 / 100.0;
+    let gain = 1.0 + 0.25 * (TAU * t / (8.0 * fps) + phase).sin();
+    let centre = (t / (6.0 * fps) + phase / TAU).fract() * 1.5 * w - 0.25 * w;
+    let (half, ramp) = (w / 8.0, 20.0);
+    let row: Vec<f64> = (0..seq.width)
+        .map(|x| {
+            let inside = ((half + ramp - (x as f64 - centre).abs()) / ramp).clamp(0.0, 1.0);
+            gain * (1.0 - 0.45 * inside)
+        })
+        .collect();
+    for (k, px) in buf.chunks_exact_mut(3).enumerate() {
+        let g = row[k % seq.width];
+        px.iter_mut().for_each(|v| *v = (*v as f64 * g).min(255.0) as u8);
+    }
+}
+
+/// How one target looks: its texture as a function of where in its box a pixel lies.
+enum Look {
+    /// Stripes of the target's own colours, direction and width (the plain scenes).
+    Stripes { c1: [u8; 3], c2: [u8; 3], ca: f64, sa: f64, period: f64 },
+    /// A Holstein: white with black patches (ellipses: centre and radii as shares of the box).
+    Patches([(f64, f64, f64, f64); 5]),
+}
+
+impl Look {
+    /// The look keyed by texture `t`; with `alike`, the one the scene's targets share.
+    fn new(t: u64, alike: Option<Scene>) -> Self {
+        let bits = |shift: u32, n: u64| ((t >> shift) & (n - 1)) as f64 / (n - 1) as f64;
+        match alike {
+            None => {
+                let c1 = [(t & 0xff) as u8, ((t >> 8) & 0xff) as u8, ((t >> 16) & 0xff) as u8];
+                let c2 = [255 - c1[0], 255 - c1[1] / 2, 255 - c1[2]];
+                let angle = ((t >> 24) & 0xff) as f64 / 255.0 * std::f64::consts::PI;
+                let period = 6.0 + ((t >> 32) & 0xf) as f64;
+                Look::Stripes { c1, c2, ca: angle.cos(), sa: angle.sin(), period }
+            }
+            Some(Scene::Crowd) => {
+                let c1 = [40 + (t & 7) as u8, 48 + ((t >> 3) & 7) as u8, 80 + ((t >> 6) & 7) as u8];
+                let c2 = c1.map(|v| v + 35);
+                let angle = std::f64::consts::FRAC_PI_2 + 0.2 * (bits(24, 256) - 0.5);
+                Look::Stripes { c1, c2, ca: angle.cos(), sa: angle.sin(), period: 9.0 + bits(32, 2) }
+            }
+            Some(Scene::Barn) => Look::Patches(std::array::from_fn(|k| {
+                let b = 12 + 10 * k as u32;
+                (bits(b, 8), bits(b + 3, 8), 0.1 + 0.12 * bits(b + 6, 4), 0.12 + 0.15 * bits(b + 8, 4))
+            })),
+        }
+    }
+
+    /// The colour at `(lx, ly)` of a `tw` x `th` box (texture pixels from its top left).
+    fn at(&self, lx: f64, ly: f64, tw: f64, th: f64) -> [u8; 3] {
+        match self {
+            Look::Stripes { c1, c2, ca, sa, period } => {
+                let s = ((lx * ca + ly * sa) / period).floor() as i64;
+                if s.rem_euclid(2) == 0 {
+                    *c1
+                } else {
+                    *c2
+                }
+            }
+            Look::Patches(patches) => {
+                let (fx, fy) = (lx / tw.max(1.0), ly / th.max(1.0));
+                let black =
+                    patches.iter().any(|&(cx, cy, rx, ry)| ((fx - cx) / rx).powi(2) + ((fy - cy) / ry).powi(2) < 1.0);
+                if black {
+                    [28, 26, 26]
+                } else {
+                    [232, 230, 222]
+                }
             }
         }
     }
@@ -493,6 +668,37 @@ mod tests {
         assert!(gt > 500 && det > gt / 3 && det < gt, "gt {gt} det {det}");
         let barn = generate(Scene::Barn, 300, 1);
         assert!(barn.frames.iter().flat_map(|f| &f.gt).any(|g| g.class_id == 2));
+    }
+
+    #[test]
+    fn hard_conditions_keep_the_scene_and_change_the_pictures() {
+        let plain = generate(Scene::Barn, 30, 2);
+        let hard = generate_in(Scene::Barn, 30, 2, CameraPath::Static, Conditions::HARD);
+        for (a, b) in plain.frames.iter().zip(&hard.frames) {
+            let ids = |f: &SimFrame| f.gt.iter().map(|g| (g.id, g.bbox.to_tlwh())).collect::<Vec<_>>();
+            assert_eq!(ids(a), ids(b), "the same targets in the same places");
+            for (ga, gb) in a.gt.iter().zip(&b.gt) {
+                assert!(gb.visibility <= ga.visibility, "posts only hide");
+            }
+        }
+        let hidden = |s: &Sequence| s.frames.iter().flat_map(|f| &f.gt).filter(|g| g.visibility < 0.7).count();
+        assert!(hidden(&hard) > hidden(&plain), "posts hide targets behind them");
+        let (mut p, mut h, mut h2) = (Vec::new(), Vec::new(), Vec::new());
+        render(&plain, 29, &mut p);
+        render(&hard, 29, &mut h);
+        render(&hard, 29, &mut h2);
+        assert_ne!(p, h);
+        assert_eq!(h, h2, "deterministic");
+        // Look-alike cows are white with black patches: every pixel of a cow in view is one.
+        let alike =
+            generate_in(Scene::Barn, 30, 2, CameraPath::Static, Conditions { alike: true, ..Default::default() });
+        render(&alike, 29, &mut h);
+        let g = alike.frames[29].gt.iter().find(|g| g.visibility > 0.99).expect("a cow in full view");
+        let [x0, y0, w, _] = g.bbox.to_tlwh();
+        for x in (x0.ceil() as usize)..((x0 + w) as usize) {
+            let i = ((y0.ceil() as usize + 3) * 1280 + x) * 3;
+            assert!([[232, 230, 222], [28, 26, 26]].contains(&[h[i], h[i + 1], h[i + 2]]), "{:?}", &h[i..i + 3]);
+        }
     }
 
     #[test]

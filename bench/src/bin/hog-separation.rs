@@ -3,11 +3,12 @@
 //! shifted right by 10 % and 25 % of its width, and with the nearest other visible target's
 //! position. If a target is not clearly most like itself, appearance cannot help the tracker.
 //!
-//! usage: hog-separation [--frames N]   (default 120 frames a scene)
+//! usage: hog-separation [--frames N] [--hard]   (default 120 frames a scene; --hard: the
+//! scenes under every `sim::Conditions`: look-alike targets, changing light, blur, posts)
 
 use clap::Parser;
 use gentrack::appearance::{cosine, hog};
-use gentrack::sim::{generate, render_frames, GtObject, Scene};
+use gentrack::sim::{generate_in, render_frames, CameraPath, Conditions, GtObject, Scene};
 use gentrack::{Bbox, ImageView, PixelFormat};
 
 #[derive(Parser)]
@@ -16,15 +17,20 @@ struct Args {
     /// Frames rendered per scene.
     #[arg(long, default_value_t = 120, value_parser = clap::value_parser!(u32).range(6..))]
     frames: u32,
+    /// Render the scenes under every condition (`sim::Conditions::HARD`).
+    #[arg(long)]
+    hard: bool,
 }
 
 fn main() {
-    let frames = Args::parse().frames as usize;
+    let args = Args::parse();
+    let frames = args.frames as usize;
+    let conditions = if args.hard { Conditions::HARD } else { Conditions::default() };
     let layout = gentrack::appearance::HogLayout::DEFAULT;
     println!("| scene | pairs | itself | shifted 10 % | shifted 25 % | nearest other | itself > other |");
     println!("|---|---|---|---|---|---|---|");
     for (scene, seed) in [(Scene::Barn, 3u64), (Scene::Crowd, 3), (Scene::Barn, 11), (Scene::Crowd, 11)] {
-        let seq = generate(scene, frames, seed);
+        let seq = generate_in(scene, frames, seed, CameraPath::Static, conditions);
         let imgs = render_frames(&seq, seq.frames.len());
         let view = |k: usize| {
             ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).expect("rendered frame")

@@ -1,7 +1,7 @@
 //! `gentrack sim`: synthetic sequences in MOTChallenge layout.
 
 use anyhow::{bail, Context, Result};
-use gentrack::sim::{generate_with, render, CameraPath, Scene};
+use gentrack::sim::{generate_in, render, CameraPath, Conditions, Scene};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -26,13 +26,34 @@ pub struct Args {
     /// (hand-held). Ground truth, detections and frames are all in the moving view.
     #[arg(long, default_value = "static")]
     camera: CameraPath,
+    /// Targets that look alike: Holsteins that differ only in where their patches lie, a
+    /// crowd in the same dark clothes.
+    #[arg(long)]
+    alike: bool,
+    /// The light changes: the frame brightens and darkens, a shadow band crosses it.
+    #[arg(long)]
+    lighting: bool,
+    /// Motion blur along each target's motion.
+    #[arg(long)]
+    blur: bool,
+    /// Four upright posts in front of the scene that hide whatever passes behind them.
+    #[arg(long)]
+    posts: bool,
+    /// All four of --alike, --lighting, --blur and --posts.
+    #[arg(long)]
+    hard: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
     if a.frames == 0 {
         bail!("--frames must be at least 1");
     }
-    let seq = generate_with(a.scene, a.frames, a.seed, a.camera);
+    let conditions = if a.hard {
+        Conditions::HARD
+    } else {
+        Conditions { alike: a.alike, lighting: a.lighting, blur: a.blur, posts: a.posts }
+    };
+    let seq = generate_in(a.scene, a.frames, a.seed, a.camera, conditions);
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let (mut gt, mut det) = (String::new(), String::new());
     for (k, f) in seq.frames.iter().enumerate() {
