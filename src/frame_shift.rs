@@ -208,12 +208,19 @@ impl Level {
     /// x of this picture is at c + s (x - c) + (fx, fy) in `next`, c the centre. A few
     /// Gauss-Newton steps, each pixel's gradient taken from `next`; `None` when the scale
     /// comes out beyond [`MAX_SCALE_STEP`] (texture too poor to tell).
+    ///
+    /// The fit also takes the light's gain from this picture to `next` (a cloud, a lamp
+    /// switched on): without it a frame that brightens looks like one that zooms in, since
+    /// brighter pixels at the edges of every structure fit a grown picture too.
     fn refine(&self, next: &Level, dx: f64, dy: f64) -> Option<(f64, f64, f64)> {
         let (cx, cy) = (self.w as f64 / 2.0, self.h as f64 / 2.0);
-        let (mut s, mut fx, mut fy) = (1.0f64, dx, dy);
+        let (mut s, mut fx, mut fy, mut gain) = (1.0f64, dx, dy, 1.0f64);
+        let mut cut = TRUNCATE as f64;
+        let mut residuals = Vec::new();
         for _ in 0..REFINE_STEPS {
-            let mut h = [[0.0f64; 3]; 3];
-            let mut g = [0.0f64; 3];
+            residuals.clear();
+            let mut h = nalgebra::Matrix4::<f64>::zeros();
+            let mut g = nalgebra::Vector4::<f64>::zeros();
             for y in 1..next.h.saturating_sub(1) {
                 for x in 1..next.w - 1 {
                     let k = y * next.w + x;
@@ -223,29 +230,37 @@ impl Level {
                     }
                     let (rx, ry) = (x as f64 - cx, y as f64 - cy);
                     let Some(p) = self.sample(cx + (rx - fx) / s, cy + (ry - fy) / s) else { continue };
-                    let e = p - next.px[k];
-                    if e.abs() > TRUNCATE {
+                    let e = gain * p as f64 - next.px[k] as f64;
+                    if e.abs() > cut {
                         continue;
                     }
+                    residuals.push(e.abs());
                     let gx = 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64;
                     let gy = 0.5 * (next.px[k + next.w] - next.px[k - next.w]) as f64;
-                    // next(x) = prev(c + (x - c - f) / s): a larger f or s moves prev's
-                    // content outwards, so the residual prev(..) - next(x) falls by the
-                    // gradient times the step (for the scale, times the distance from c).
-                    let j = [gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s];
-                    for a in 0..3 {
-                        g[a] += j[a] * e as f64;
-                        for b in 0..3 {
-                            h[a][b] += j[a] * j[b];
-                        }
-                    }
+                    // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
+                    // content outwards, so the residual gain prev(..) - next(x) falls by the
+                    // gradient times the step (for the scale, times the distance from c); a
+                    // larger gain raises it by prev's value.
+                    let j = nalgebra::Vector4::new(gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s, -p as f64);
+                    g += j * e;
+                    h += j * j.transpose();
                 }
             }
-            let step = solve3(&h, &g)?;
+            let step = solve4(&h, &g)?;
+            // The next step counts only pixels that fit about as well as most do (within five
+            // robust standard deviations, wide enough to keep a zoom's edges before its fit
+            // has converged): a shadow's edge crossing the frame moves on its own, and its
+            // strong gradient would otherwise pull the fit its way.
+            if !residuals.is_empty() {
+                let mid = residuals.len() / 2;
+                let (_, median, _) = residuals.select_nth_unstable_by(mid, f64::total_cmp);
+                cut = (5.0 * 1.4826 * *median).clamp(2.0, TRUNCATE as f64);
+            }
             fx += step[0].clamp(-1.0, 1.0);
             fy += step[1].clamp(-1.0, 1.0);
             s *= 1.0 + step[2].clamp(-MAX_SCALE_STEP, MAX_SCALE_STEP);
-            if step[0].abs() < 0.01 && step[1].abs() < 0.01 && step[2].abs() < 1e-4 {
+            gain = (gain + step[3]).clamp(0.5, 2.0);
+            if step[0].abs() < 0.01 && step[1].abs() < 0.01 && step[2].abs() < 1e-4 && step[3].abs() < 1e-3 {
                 break;
             }
         }
@@ -276,16 +291,19 @@ pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
         }
     }
     let (_, mut dx, mut dy) = best?;
-    // Finer sizes: double, then the best of the 3 x 3 around it.
-    // At full size every other row is enough to choose among nine shifts.
+    // Finer sizes: double, then the best of the 3 x 3 around it and of the 3 x 3 around no
+    // shift. At the coarsest size a background of fine texture is averaged away, and a
+    // large soft structure that moves on its own (a shadow band crossing the frame) can win
+    // there; the finer sizes, which see the texture again, must be able to undo that.
+    // At full size every other row is enough to choose among the shifts.
     for (a, b, rows) in [(ph, nh, 1), (pf, nf, 2)] {
         let mut here: Option<(f64, i32, i32)> = None;
-        for oy in -1..=1 {
-            for ox in -1..=1 {
-                if let Some(c) = a.cost(b, 2 * dx + ox, 2 * dy + oy, rows) {
-                    if here.map_or(true, |(hc, _, _)| c < hc) {
-                        here = Some((c, 2 * dx + ox, 2 * dy + oy));
-                    }
+        let around = |(cx, cy): (i32, i32)| (-1..=1).flat_map(move |oy| (-1..=1).map(move |ox| (cx + ox, cy + oy)));
+        let still = around((0, 0)).filter(|&(x, y)| (x - 2 * dx).abs() > 1 || (y - 2 * dy).abs() > 1);
+        for (x, y) in around((2 * dx, 2 * dy)).chain(still) {
+            if let Some(c) = a.cost(b, x, y, rows) {
+                if here.map_or(true, |(hc, _, _)| c < hc) {
+                    here = Some((c, x, y));
                 }
             }
         }
@@ -301,27 +319,15 @@ pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
     Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
 }
 
-/// x with h x = g, for a symmetric 3 x 3 h (Cramer's rule); `None` when h is near singular.
-fn solve3(h: &[[f64; 3]; 3], g: &[f64; 3]) -> Option<[f64; 3]> {
-    let det = |m: &[[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let d = det(h);
-    let scale = h[0][0] * h[1][1] * h[2][2];
-    // Also refuses NaN (no texture at all gives zeros).
-    if d.is_nan() || d.abs() <= 1e-12 * scale.abs() || scale == 0.0 {
+/// x with h x = g, for the symmetric 4 x 4 normal equations `h`; `None` when h is near
+/// singular (no texture at all gives zeros).
+fn solve4(h: &nalgebra::Matrix4<f64>, g: &nalgebra::Vector4<f64>) -> Option<nalgebra::Vector4<f64>> {
+    let scale = h.diagonal().product();
+    let d = h.determinant();
+    if d.is_nan() || scale == 0.0 || d.abs() <= 1e-12 * scale.abs() {
         return None;
     }
-    let mut x = [0.0; 3];
-    for (c, xc) in x.iter_mut().enumerate() {
-        let mut m = *h;
-        for r in 0..3 {
-            m[r][c] = g[r];
-        }
-        *xc = det(&m) / d;
-    }
-    Some(x)
+    h.lu().solve(g)
 }
 
 #[cfg(test)]
@@ -374,6 +380,23 @@ mod tests {
         let (w, h) = (seq.width, seq.height);
         let m = motion(&thumb(&a, w, h, &boxes(&seq.frames[0])), &thumb(&b, w, h, &boxes(&seq.frames[2]))).unwrap();
         assert!(m.du.abs() < 1.0 && m.dv.abs() < 1.0 && (m.s - 1.0).abs() < 1e-3, "{m:?}");
+    }
+
+    #[test]
+    fn changing_light_is_not_camera_motion() {
+        // A still camera while the frame brightens and darkens and a shadow band crosses it
+        // (16 frame pixels a frame on the crowd, 21 on the barn): the shadow's edge once
+        // carried the whole estimate with it.
+        let light = crate::sim::Conditions { lighting: true, ..Default::default() };
+        for scene in [Scene::Crowd, Scene::Barn] {
+            let seq = crate::sim::generate_in(scene, 40, 61, CameraPath::Static, light);
+            let (w, h) = (seq.width as f64, seq.height as f64);
+            for k in (1..seq.frames.len()).step_by(3) {
+                let ((du, dv), _, (s, _)) = centre_moves(&seq, k);
+                let corner = (du.abs() + (s - 1.0).abs() * w / 2.0).hypot(dv.abs() + (s - 1.0).abs() * h / 2.0);
+                assert!(corner < DEADBAND, "{scene:?} frame {k}: a corner moves {corner:.2} px");
+            }
+        }
     }
 
     #[test]
