@@ -4,7 +4,7 @@ tracker seeds 0..N-1, with and without the frames, and prints mean HOTA per scen
 scenes as `mean [min, max]` over the tracker seeds (the seed spread).
 
 usage: bench/scripts/frames.py [--scenes crowd:31,barn:31] [--seeds 4] [--variants ...]
-                               [--set name=value ...] [--sim-args "--look alike"]
+                               [--set name=value ...] [--sim-args=--hard]
 
 Scene seeds are the renderer's; pick ones not used for choosing a parameter when judging it.
 """
@@ -49,7 +49,7 @@ def main():
     ap.add_argument('--variants', default='simple,strengthen,super')
     ap.add_argument('--with', dest='modes', default='no,yes', help='no,yes: without and/or with frames')
     ap.add_argument('--set', action='append', default=[])
-    ap.add_argument('--sim-args', default='', help='extra `gentrack sim` arguments, e.g. "--look alike"')
+    ap.add_argument('--sim-args', default='', help="extra `gentrack sim` arguments, e.g. --sim-args=--hard (or \"--alike --posts\")")
     ap.add_argument('--cache', default=os.path.join(tempfile.gettempdir(), 'gentrack-frames'))
     ap.add_argument('--jobs', type=int, default=os.cpu_count() or 2)
     a = ap.parse_args()
