@@ -211,10 +211,8 @@ group! {
 group! {
     /// The fitness of the swarm, eqs. 15, 16, 28 and 29 (the paper's).
     Fitness "fitness" {
-        /// lambda_s: weight of appearance in eq. 28 when a frame is given, at most: each
-        /// track's swarm uses lambda_s times how far its template stands apart from its
-        /// neighbours' (1 - the largest cosine), so look-alikes lean on motion. Without a
-        /// frame the motion term takes all the weight (lambda_m = 1).
+        /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the
+        /// motion term takes all the weight (lambda_m = 1).
         lambda_s: f64 = 0.5, Range::Unit;
         /// sigma_h: weight of history fitness; sigma_h + sigma_p + sigma_i = 1.
         sigma_h: f64 = 0.6, Range::Unit;

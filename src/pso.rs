@@ -26,9 +26,6 @@ pub struct SwarmContext<'a> {
     pub vs_max: f64,
     /// HoG layout.
     pub layout: HogLayout,
-    /// How far the template stands apart from its neighbours' (1 - the largest cosine):
-    /// appearance weighs in eq. 28 only as much as it can tell the target from them.
-    pub distinct: f64,
 }
 
 /// The outcome of one target's PSO.
@@ -82,7 +79,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
         (Some(img), Some(t)) => Some((img, t)),
         _ => None,
     };
-    let lambda_s = if appearance.is_some() { p.fitness.lambda_s * ctx.distinct } else { 0.0 };
+    let lambda_s = if appearance.is_some() { p.fitness.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = init.len();
     // One allocation for the whole swarm's state; HoG buffers only when appearance is used.
@@ -210,7 +207,6 @@ mod tests {
             eps_nei: 44.0,
             vs_max: 10.0,
             layout: HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 },
-            distinct: 1.0,
         };
         let mut r = Stream::keyed(0, 0, 0, 0);
         let res = optimise(&init, &ctx, &p, &mut r);
@@ -219,37 +215,5 @@ mod tests {
         assert!(res.gbest_fh > 0.9 && res.gbest_fh <= 1.0);
         assert_eq!(res.particles.len(), 6);
         assert!(!res.with_appearance);
-    }
-
-    #[test]
-    fn a_template_like_its_neighbours_leaves_the_swarm_to_motion() {
-        use crate::appearance::{hog, PixelFormat};
-        let p = Params::default();
-        let (w, h) = (200usize, 200usize);
-        let img: Vec<u8> = (0..w * h).map(|k| (((k % w) / 5 + (k / w) / 7) % 2 * 200) as u8).collect();
-        let view = ImageView::new(&img, w, h, w, PixelFormat::Gray8).unwrap();
-        let reference = State::new(100.0, 100.0, 20.0, 40.0);
-        let layout = HogLayout::DEFAULT;
-        let mut template = Vec::new();
-        hog(&view, &Bbox::from_state(&State::new(110.0, 104.0, 20.0, 40.0)), &layout, &mut template);
-        let init: Vec<State> = (0..6).map(|k| State::new(104.0 + k as f64, 96.0, 20.0, 40.0)).collect();
-        let run = |image: Option<&ImageView<'_>>, distinct: f64| {
-            let ctx = SwarmContext {
-                reference,
-                previous: reference,
-                template: Some(&template),
-                image,
-                neighbours: &[],
-                eps_nei: 44.0,
-                vs_max: 10.0,
-                layout,
-                distinct,
-            };
-            optimise(&init, &ctx, &p, &mut Stream::keyed(0, 0, 0, 0))
-        };
-        let (blind, alike, apart) = (run(None, 1.0), run(Some(&view), 0.0), run(Some(&view), 1.0));
-        assert!(alike.with_appearance);
-        assert_eq!(alike.gbest, blind.gbest, "no weight on a template that tells nothing apart");
-        assert_ne!(apart.gbest, blind.gbest, "a distinct template pulls the swarm");
     }
 }

@@ -250,28 +250,6 @@ impl Tracker {
         };
         let tracks = &self.tracks;
         let seed = self.seed;
-        // How far each template stands apart from those of the tracks within twice its
-        // diagonal (the social term's reach): among look-alikes (a herd of Holsteins, a crowd
-        // in the same clothes) the swarm's appearance term points at any of them, so it
-        // weighs only as much as it tells the target apart (see `SwarmContext::distinct`).
-        let distinct: Vec<f64> = if image.is_some() {
-            let near = neighbour_lists(tracks, &predicted, 2.0);
-            tracks
-                .iter()
-                .zip(&near)
-                .map(|(t, nb)| {
-                    let Some(tpl) = t.template.as_deref() else { return 1.0 };
-                    let most = nb
-                        .iter()
-                        .filter_map(|&j| tracks[j].template.as_deref())
-                        .map(|o| crate::appearance::cosine(tpl, o))
-                        .fold(0.0, f64::max);
-                    (1.0 - most).clamp(0.0, 1.0)
-                })
-                .collect()
-        } else {
-            vec![1.0; tracks.len()]
-        };
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
             let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
@@ -292,7 +270,6 @@ impl Tracker {
                 eps_nei: t.bbox().diagonal(),
                 vs_max,
                 layout,
-                distinct: distinct[i],
             };
             let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
             let r = optimise(&init, &ctx, p, &mut prng);
