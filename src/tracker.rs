@@ -508,8 +508,10 @@ fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Dete
     let matches = assign(&vec![UNMATCHED_COST; tracks.len()], dets.len(), &pairs);
     let mut det_used = vec![false; dets.len()];
     let mut matched = vec![None; tracks.len()];
+    // Pairs come track by track (`candidate_pairs`), so a track's pairs are found by halving.
     for &(ti, di) in &matches {
-        matched[ti] = pairs.iter().find(|q| q.track == ti && q.det == di).copied();
+        let first = pairs.partition_point(|q| q.track < ti);
+        matched[ti] = pairs[first..].iter().take_while(|q| q.track == ti).find(|q| q.det == di).copied();
         det_used[di] = true;
     }
     Association { matched, det_used }
