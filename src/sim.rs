@@ -373,7 +373,8 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
         // Ground truth with visibility from depth order.
         let boxes: Vec<Bbox> = agents.iter().map(|a| view.bbox(&a.bbox(scene, hf), wf, hf)).collect();
         let mut frame = SimFrame::default();
-        let mut plain_vis: Vec<(u64, f64)> = Vec::new();
+        // Each annotated target's visibility without the posts, in the order of `frame.gt`.
+        let mut plain_vis: Vec<f64> = Vec::new();
         for (i, a) in agents.iter().enumerate() {
             let b = boxes[i];
             let [x0, y0, w, h] = b.to_tlwh();
@@ -394,24 +395,22 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
             // What the posts hide, kept apart so that the scene's own draws stay as without
             // posts (the same walks, the same detector noise).
             let behind: f64 = posts.iter().map(|p| b.intersection(&view.bbox(p, wf, hf)) / (b.w * b.h)).sum();
-            plain_vis.push((a.id, clamp01(inside - covered)));
+            plain_vis.push(clamp01(inside - covered));
             let visibility = clamp01(inside - covered - behind);
             let class_id = if scene == Scene::Barn && a.mode == 2 { 2 } else { 1 };
             frame.gt.push(GtObject { id: a.id, bbox: b, class_id, visibility, texture: a.texture });
         }
         // Detector.
-        let gt_by_id: Vec<(u64, f64)> = frame.gt.iter().map(|g| (g.id, g.visibility)).collect();
         for a in agents.iter_mut() {
             let p_switch = if a.bad { 0.2 } else { 0.03 };
             if rng.uniform() < p_switch {
                 a.bad = !a.bad;
             }
         }
-        for g in &frame.gt {
+        for (g, &plain) in frame.gt.iter().zip(&plain_vis) {
             let a = agents.iter().find(|a| a.id == g.id).expect("agent of gt");
-            let vis = gt_by_id.iter().find(|x| x.0 == g.id).map(|x| x.1).unwrap_or(0.0);
+            let vis = g.visibility;
             let miss_at = |vis: f64| if a.bad { 0.9 } else { 0.08 + 0.85 * (1.0 - vis).powi(2) };
-            let plain = plain_vis.iter().find(|x| x.0 == g.id).map_or(vis, |x| x.1);
             if rng.uniform() < miss_at(plain) {
                 continue;
             }
