@@ -353,6 +353,14 @@ group! {
         /// frames 0.7 raised HOTA by 1.7-1.8 on four scenes and by 0.0-0.2 on eight others;
         /// 0.5 and 0.8 scored about the same. No effect without frames.
         template_keep: f64 = 0.7, Range::HalfOpen(0.0, 1.0);
+        /// Re-identification (Strengthen and Super with frames): an unmatched confirmed track
+        /// takes an unmatched detection within its reach whose HoG is like its template by at
+        /// least this much more than like any other confirmed track's. Rendered sims, Super
+        /// with frames, 8 scenes, tracker seeds 0-3, mean HOTA, off / 0.05 / 0.1 / 0.15 / 0.2:
+        /// look-alike scenes (`--hard`, seeds 61-64) 80.97 / 81.61 / 81.86 / 81.43 / 81.11,
+        /// plain (43-46) 84.90 / 85.13 / 85.20 / 85.11 / 85.15; a least cosine instead of the margin
+        /// (0.7, 0.8) cost the look-alike crowds 1.5-2.6. 1 turns it off (the paper preset).
+        reid_margin: f64 = 0.1, Range::Unit;
     }
 }
 
@@ -456,6 +464,7 @@ impl Params {
         p.fitness.xi_p = 0.5;
         p.velocity = Velocity { window: 1, size_share: 1.0 };
         p.appearance.template_keep = 0.0;
+        p.appearance.reid_margin = 1.0;
         p.output.innovation = 1.0;
         p.output.min_gain = 1.0;
         p.camera.min_tracks = 0;

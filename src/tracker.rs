@@ -1,7 +1,7 @@
 //! The GenTrack step (Alg. 2): particle sampling and PSO per target, target-oriented
 //! association, and state updates of strong, weak and new tracks.
 
-use crate::appearance::{hog, HogLayout, ImageView};
+use crate::appearance::{cosine, hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{median, Bbox, State};
@@ -335,7 +335,10 @@ impl Tracker {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
         let p = &self.params;
-        let assoc = associate(&self.tracks, &plans, &predicted, &dets, p);
+        let mut assoc = associate(&self.tracks, &plans, &predicted, &dets, p);
+        if let (Some(img), true) = (image.as_ref(), p.variant != Variant::Simple) {
+            reidentify(&self.tracks, &plans, &predicted, &dets, img, &mut assoc, p);
+        }
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
         let gains = self.jitter.gains(p.output.min_gain);
         let samples = update(&mut self.tracks, &assoc, &plans, &dets, image.as_ref(), gains, p);
@@ -515,6 +518,73 @@ fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Dete
         det_used[di] = true;
     }
     Association { matched, det_used }
+}
+
+/// Re-identification by appearance (Strengthen and Super, with a frame): an unmatched
+/// confirmed track and an unmatched detection that would start a new track are matched when
+/// the detection's HoG is more like this track's template than like any other confirmed
+/// track's, by `appearance.reid_margin`, and it lies where the target could have walked since
+/// its last match (`motion.v_max` box sizes a frame from the prediction). A target that comes
+/// out from behind another after its prediction drifted off then keeps its id instead of
+/// being born again; among look-alikes the margin is not met and nothing changes. The pairs
+/// are solved by the same assignment, most alike first.
+fn reidentify(
+    tracks: &[Track],
+    plans: &[Plan],
+    predicted: &[State],
+    dets: &[Detection],
+    img: &ImageView<'_>,
+    assoc: &mut Association,
+    p: &Params,
+) {
+    let margin = p.appearance.reid_margin;
+    if margin >= 1.0 {
+        return;
+    }
+    let lost: Vec<usize> = (0..tracks.len())
+        .filter(|&i| assoc.matched[i].is_none() && tracks[i].hits >= p.output.min_hits && tracks[i].template.is_some())
+        .collect();
+    let free: Vec<usize> =
+        (0..dets.len()).filter(|&k| !assoc.det_used[k] && dets[k].score >= p.birth.min_conf).collect();
+    if lost.is_empty() || free.is_empty() {
+        return;
+    }
+    let mut feats: Vec<Option<Vec<f32>>> = vec![None; free.len()];
+    let mut pairs = Vec::new();
+    for (a, &i) in lost.iter().enumerate() {
+        let t = &tracks[i];
+        let pb = Bbox::from_state(&predicted[i]);
+        let reach = p.motion.v_max * (t.misses + 1) as f64 + 0.5;
+        for (b, &k) in free.iter().enumerate() {
+            let d = &dets[k].bbox;
+            if (d.u - pb.u).abs() > reach * pb.w || (d.v - pb.v).abs() > reach * pb.h {
+                continue;
+            }
+            let feat = feats[b].get_or_insert_with(|| {
+                let mut f = Vec::new();
+                hog(img, d, &HogLayout::DEFAULT, &mut f);
+                f
+            });
+            let sim = cosine(feat, t.template.as_deref().unwrap_or_default());
+            // Another target that looks about as much like it: appearance cannot tell them apart.
+            let rival = tracks
+                .iter()
+                .enumerate()
+                .filter(|&(j, o)| j != i && o.hits >= p.output.min_hits)
+                .any(|(_, o)| o.template.as_deref().is_some_and(|ot| cosine(feat, ot) > sim - margin));
+            if !rival {
+                pairs.push(Pair { track: a, det: b, cost: 1.0 - sim, motion: 0.0 });
+            }
+        }
+    }
+    for (a, b) in assign(&vec![UNMATCHED_COST; lost.len()], free.len(), &pairs) {
+        let (i, k) = (lost[a], free[b]);
+        let motion = crate::association::motion_cost(&plans[i].particles, &dets[k].bbox);
+        let d = &dets[k];
+        let cost = p.cost.lambda_p * motion + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * tracks[i].pen;
+        assoc.matched[i] = Some(Pair { track: i, det: k, cost, motion });
+        assoc.det_used[k] = true;
+    }
 }
 
 /// Strong updates (eq. 22) of matched tracks, with their templates, and weak

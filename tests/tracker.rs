@@ -111,6 +111,32 @@ fn jittery_boxes_are_reported_smoothed() {
     assert_eq!(filtered.idsw, detections.idsw, "the filter changes no match");
 }
 
+/// A cow that comes out from behind another after its track's prediction has drifted off is
+/// re-identified by its look (`appearance.reid_margin`) instead of being born again: over four
+/// rendered barns Super with frames gives fewer ids and a higher IDF1 than without it (when
+/// this was written 57 ids against 59, IDF1 +0.5; barn 54 alone 93.9 against 91.8), and no
+/// barn loses.
+#[test]
+fn a_cow_that_comes_back_keeps_its_id() {
+    let mut off = Params::default();
+    off.appearance.reid_margin = 1.0;
+    let (mut ids, mut idf1) = ([0usize; 2], [0.0f64; 2]);
+    for seed in 51..=54 {
+        let seq = generate(Scene::Barn, 300, seed);
+        let runs = [run_with(&seq, Params::default(), 0, 1, true), run_with(&seq, off.clone(), 0, 1, true)];
+        let m: Vec<Metrics> = runs.iter().map(|r| score(&seq, r)).collect();
+        eprintln!("barn {seed}: IDF1 with re-identification {} / without {}", m[0].idf1, m[1].idf1);
+        assert!(m[0].idf1 >= m[1].idf1 - 0.01, "barn {seed}: {} vs {}", m[0].idf1, m[1].idf1);
+        for k in 0..2 {
+            let rows = parse_rows(&runs[k], 6).unwrap();
+            ids[k] += rows.iter().map(|r| r.id).collect::<std::collections::BTreeSet<_>>().len();
+            idf1[k] += m[k].idf1;
+        }
+    }
+    assert!(ids[0] < ids[1], "ids {ids:?}");
+    assert!(idf1[0] > idf1[1] + 1.0, "IDF1 sums {idf1:?}");
+}
+
 // Measured with the reported boxes filtered by the measured jitter (`output.min_gain`): the
 // sims' jittered boxes gain about 3 HOTA from it.
 const CROWD_HOTA: f64 = 85.7;
