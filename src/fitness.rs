@@ -37,9 +37,20 @@ pub fn social(x: &State, v: &State, neighbours: &[Neighbour], eps_nei: f64, vs_m
     let n = neighbours.len() as f64;
     let r = (2.0 * eps_nei).max(1e-9);
     let vm = vs_max.max(1e-9);
+    // Two neighbours at a time, so that their square roots and divisions can share one
+    // vector instruction; the terms are added in the neighbours' order, the same sum.
+    let term = |nb: &Neighbour| (x - nb.x).norm_squared();
     let mut fp = 0.0;
-    for nb in neighbours {
-        fp += (x - nb.x).norm().min(r) / r;
+    let pairs = neighbours.chunks_exact(2);
+    let last = pairs.remainder();
+    for two in pairs {
+        let d = [term(&two[0]).sqrt(), term(&two[1]).sqrt()];
+        let t = [d[0].min(r) / r, d[1].min(r) / r];
+        fp += t[0];
+        fp += t[1];
+    }
+    for nb in last {
+        fp += term(nb).sqrt().min(r) / r;
     }
     if xi_p >= 1.0 {
         // The velocity share is off (the default): skip its sums.
