@@ -86,8 +86,7 @@ pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option
     // The detections by x, so each track looks only at those within its reach (a slightly
     // wider window, then the exact test); the pairs that pass are taken in the detections' own
     // order, so the candidates are the same, in the same order, as from a scan of every one.
-    let mut by_u: Vec<usize> = (0..dets.len()).collect();
-    by_u.sort_by(|&a, &b| dets[a].u.total_cmp(&dets[b].u));
+    let by_u = crate::geometry::order_by(dets.iter().map(|d| d.u));
     let us: Vec<f64> = by_u.iter().map(|&k| dets[k].u).collect();
     let mut hits: Vec<usize> = Vec::new();
     for (i, p) in predicted.iter().enumerate() {

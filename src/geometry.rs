@@ -11,6 +11,15 @@ pub fn median(xs: &mut [f64]) -> f64 {
     xs[xs.len() / 2]
 }
 
+/// The indices of `keys` in ascending order of key, equal keys by index: the order a stable
+/// sort of the indices by key gives. Sorting (key, index) pairs in place is quicker than a
+/// stable sort through the indices.
+pub fn order_by(keys: impl Iterator<Item = f64>) -> Vec<usize> {
+    let mut pairs: Vec<(f64, usize)> = keys.zip(0..).collect();
+    pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    pairs.into_iter().map(|(_, i)| i).collect()
+}
+
 /// An axis-aligned box stored by centre and size, the paper's object state (Section II.C.1).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bbox {

@@ -4,7 +4,7 @@
 use crate::appearance::{cosine, hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
-use crate::geometry::{median, Bbox, State};
+use crate::geometry::{median, order_by, Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
 use crate::params::{ParamError, Params, Variant};
 use crate::pso::{optimise, FitnessTerms, SwarmContext};
@@ -722,8 +722,7 @@ fn filter_detections(dets: &[Detection]) -> (Vec<Detection>, usize) {
 /// diagonal (the adaptive range epsilon_nei of eq. 29). A sweep over centres sorted by u.
 fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec<usize>> {
     let n = tracks.len();
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| predicted[a][0].total_cmp(&predicted[b][0]).then(a.cmp(&b)));
+    let order = order_by(predicted.iter().map(|s| s[0]));
     let radius: Vec<f64> = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).collect();
     let max_r = radius.iter().copied().fold(0.0, f64::max);
     let mut out = vec![Vec::new(); n];
@@ -769,8 +768,7 @@ fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale:
 /// Admissible pairs with their eq. 21 cost. Detections are swept by centre u so each track only
 /// looks at detections that could overlap or lie within the distance bound.
 fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Vec<Pair> {
-    let mut order: Vec<usize> = (0..dets.len()).collect();
-    order.sort_by(|&a, &b| dets[a].bbox.u.total_cmp(&dets[b].bbox.u).then(a.cmp(&b)));
+    let order = order_by(dets.iter().map(|d| d.bbox.u));
     let us: Vec<f64> = order.iter().map(|&k| dets[k].bbox.u).collect();
     let max_det_diag = dets.iter().map(|d| d.bbox.diagonal()).fold(0.0, f64::max);
     let max_det_w = dets.iter().map(|d| d.bbox.w).fold(0.0, f64::max);
