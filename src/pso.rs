@@ -72,8 +72,9 @@ struct Particle {
     pbest_terms: FitnessTerms,
 }
 
-/// Runs Alg. 1 on `init` and resamples. Deterministic given `rng`.
-pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
+/// Runs Alg. 1 on `init` and resamples; the refined particles come back in `init`'s buffer.
+/// Deterministic given `rng`.
+pub fn optimise(init: Vec<State>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
     let (sh, sp, si) = p.fitness_weights();
     let appearance = match (ctx.image, ctx.template) {
         (Some(img), Some(t)) => Some((img, t)),
@@ -104,7 +105,7 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
     // the largest total PSO travel and the gradient reach.
     let mut patch = appearance.map(|(img, _)| {
         let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for s in init {
+        for s in &init {
             let b = Bbox::from_state(s);
             let grow_w = b.w * (0.55 + p.pso.step_max * p.pso.iterations as f64);
             let grow_h = b.h * (0.55 + p.pso.step_max * p.pso.iterations as f64);
@@ -181,9 +182,9 @@ pub fn optimise(init: &[State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut St
     }
 
     let gbest = sw[g].pbest;
-    let mut particles = Vec::with_capacity(n);
-    for (s, q) in sw.iter().enumerate() {
-        particles.push(if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest });
+    let mut particles = init;
+    for (s, (x, q)) in particles.iter_mut().zip(&sw).enumerate() {
+        *x = if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest };
     }
     let gbest_terms = sw[g].pbest_terms;
     SwarmResult { particles, gbest, gbest_fh: gbest_terms.history, with_appearance: appearance.is_some(), gbest_terms }
@@ -209,7 +210,7 @@ mod tests {
             layout: HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 },
         };
         let mut r = Stream::keyed(0, 0, 0, 0);
-        let res = optimise(&init, &ctx, &p, &mut r);
+        let res = optimise(init.clone(), &ctx, &p, &mut r);
         let d0 = (init[0] - reference).norm();
         assert!((res.gbest - reference).norm() <= d0);
         assert!(res.gbest_fh > 0.9 && res.gbest_fh <= 1.0);

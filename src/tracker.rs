@@ -249,6 +249,14 @@ impl Tracker {
             vec![Vec::new(); self.tracks.len()]
         };
         let tracks = &self.tracks;
+        // Every track's neighbours in one list, track by track (`starts`), made once.
+        let mut starts = Vec::with_capacity(tracks.len() + 1);
+        let mut flat = Vec::new();
+        for list in &neighbours {
+            starts.push(flat.len());
+            flat.extend(list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }));
+        }
+        starts.push(flat.len());
         let seed = self.seed;
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
@@ -257,8 +265,6 @@ impl Tracker {
             if p.variant == Variant::Simple {
                 return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
             }
-            let nbs: Vec<Neighbour> =
-                neighbours[i].iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect();
             let scale = axis_scale(&t.bbox());
             let vs_max = (scale * (p.motion.v_max + p.motion.uv_max)).norm();
             let ctx = SwarmContext {
@@ -266,13 +272,13 @@ impl Tracker {
                 previous: t.x,
                 template: t.template.as_deref(),
                 image: image.as_ref(),
-                neighbours: &nbs,
+                neighbours: &flat[starts[i]..starts[i + 1]],
                 eps_nei: t.bbox().diagonal(),
                 vs_max,
                 layout,
             };
             let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
-            let r = optimise(&init, &ctx, p, &mut prng);
+            let r = optimise(init, &ctx, p, &mut prng);
             Plan {
                 particles: r.particles,
                 gbest: r.gbest,
