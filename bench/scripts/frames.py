@@ -4,7 +4,7 @@ tracker seeds 0..N-1, with and without the frames, and prints mean HOTA per scen
 scenes as `mean [min, max]` over the tracker seeds (the seed spread).
 
 usage: bench/scripts/frames.py [--scenes crowd:31,barn:31] [--seeds 4] [--variants ...]
-                               [--set name=value ...] [--sim-args=--hard]
+                               [--set name=value ...] [--preset paper] [--sim-args=--hard]
 
 Scene seeds are the renderer's; pick ones not used for choosing a parameter when judging it.
 """
@@ -28,9 +28,10 @@ def render(folder, scene, seed, frames, extra):
     return out
 
 
-def hota(d, variant, seed, frames, sets, tmp):
+def hota(d, variant, seed, frames, sets, preset, tmp):
     res = os.path.join(tmp, f'{os.path.basename(d)}-{variant}-{seed}-{frames}.txt')
-    args = [BIN, 'track', '--det', os.path.join(d, 'det.txt'), '--out', res, '--variant', variant, '--seed', str(seed)]
+    args = [BIN, 'track', '--det', os.path.join(d, 'det.txt'), '--out', res, '--variant', variant, '--seed', str(seed),
+            '--preset', preset]
     for s in sets:
         args += ['--set', s]
     if frames:
@@ -49,6 +50,7 @@ def main():
     ap.add_argument('--variants', default='simple,strengthen,super')
     ap.add_argument('--with', dest='modes', default='no,yes', help='no,yes: without and/or with frames')
     ap.add_argument('--set', action='append', default=[])
+    ap.add_argument('--preset', default='default', help='default or paper (`gentrack track --preset`)')
     ap.add_argument('--sim-args', default='', help="extra `gentrack sim` arguments, e.g. --sim-args=--hard (or \"--alike --posts\")")
     ap.add_argument('--cache', default=os.path.join(tempfile.gettempdir(), 'gentrack-frames'))
     ap.add_argument('--jobs', type=int, default=os.cpu_count() or 2)
@@ -64,7 +66,7 @@ def main():
             for m in a.modes.split(','):
                 for s in range(a.seeds):
                     for d in dirs:
-                        jobs[(v, m, s, d)] = ex.submit(hota, d, v, s, m == 'yes', a.set, tmp)
+                        jobs[(v, m, s, d)] = ex.submit(hota, d, v, s, m == 'yes', a.set, a.preset, tmp)
     r = {k: f.result() for k, f in jobs.items()}
     kinds = sorted({os.path.basename(d).split('-')[0] for d in dirs})
     head = [f'{k} {m}' for m in a.modes.split(',') for k in kinds + ['all']]
