@@ -5,10 +5,11 @@ use nalgebra::Vector4;
 /// A state or velocity vector (u, v, w, h) or (du, dv, dw, dh).
 pub type State = Vector4<f64>;
 
-/// The median of `xs` (the upper one of an even count), sorting it; `xs` must not be empty.
+/// The median of `xs` (the upper one of an even count), reordering it; `xs` must not be
+/// empty. The value a sort would put in the middle, found without sorting the rest.
 pub fn median(xs: &mut [f64]) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
+    let mid = xs.len() / 2;
+    *xs.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// The indices of `keys` in ascending order of key, equal keys by index: the order a stable
