@@ -555,30 +555,22 @@ fn reidentify(
     if lost.is_empty() || free.is_empty() {
         return;
     }
-    let mut feats: Vec<Option<Vec<f32>>> = vec![None; free.len()];
+    // Per free detection, once: its cosine with every confirmed track's template, and the
+    // two best of them, so each lost track's rival is the best of the others.
+    let mut looks: Vec<Option<Looks>> = vec![None; free.len()];
     let mut pairs = Vec::new();
     for (a, &i) in lost.iter().enumerate() {
-        let t = &tracks[i];
         let pb = Bbox::from_state(&predicted[i]);
-        let reach = p.motion.v_max * (t.misses + 1) as f64 + 0.5;
+        let reach = p.motion.v_max * (tracks[i].misses + 1) as f64 + 0.5;
         for (b, &k) in free.iter().enumerate() {
             let d = &dets[k].bbox;
             if (d.u - pb.u).abs() > reach * pb.w || (d.v - pb.v).abs() > reach * pb.h {
                 continue;
             }
-            let feat = feats[b].get_or_insert_with(|| {
-                let mut f = Vec::new();
-                hog(img, d, &HogLayout::DEFAULT, &mut f);
-                f
-            });
-            let sim = cosine(feat, t.template.as_deref().unwrap_or_default());
+            let l = looks[b].get_or_insert_with(|| Looks::new(img, d, tracks, p.output.min_hits));
+            let sim = l.sims[i];
             // Another target that looks about as much like it: appearance cannot tell them apart.
-            let rival = tracks
-                .iter()
-                .enumerate()
-                .filter(|&(j, o)| j != i && o.hits >= p.output.min_hits)
-                .any(|(_, o)| o.template.as_deref().is_some_and(|ot| cosine(feat, ot) > sim - margin));
-            if !rival {
+            if l.best_other(i) <= sim - margin {
                 pairs.push(Pair { track: a, det: b, cost: 1.0 - sim, motion: 0.0 });
             }
         }
@@ -586,10 +578,51 @@ fn reidentify(
     for (a, b) in assign(&vec![UNMATCHED_COST; lost.len()], free.len(), &pairs) {
         let (i, k) = (lost[a], free[b]);
         let motion = crate::association::motion_cost(&plans[i].particles, &dets[k].bbox);
-        let d = &dets[k];
-        let cost = p.cost.lambda_p * motion + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * tracks[i].pen;
-        assoc.matched[i] = Some(Pair { track: i, det: k, cost, motion });
+        assoc.matched[i] = Some(Pair { track: i, det: k, cost: pair_cost(motion, &dets[k], &tracks[i], p), motion });
         assoc.det_used[k] = true;
+    }
+}
+
+/// How much a detection looks like each confirmed track (`reidentify`).
+#[derive(Clone)]
+struct Looks {
+    /// Cosine of the detection's HoG with each track's template (-inf: unconfirmed or none).
+    sims: Vec<f64>,
+    /// The best cosine and its track, and the second best.
+    best: (f64, usize),
+    second: f64,
+}
+
+impl Looks {
+    fn new(img: &ImageView<'_>, d: &Bbox, tracks: &[Track], min_hits: u32) -> Self {
+        let mut feat = Vec::new();
+        hog(img, d, &HogLayout::DEFAULT, &mut feat);
+        let sims: Vec<f64> = tracks
+            .iter()
+            .map(|t| match t.template.as_deref() {
+                Some(tpl) if t.hits >= min_hits => cosine(&feat, tpl),
+                _ => f64::NEG_INFINITY,
+            })
+            .collect();
+        let (mut best, mut second) = ((f64::NEG_INFINITY, usize::MAX), f64::NEG_INFINITY);
+        for (j, &c) in sims.iter().enumerate() {
+            if c > best.0 {
+                second = best.0;
+                best = (c, j);
+            } else if c > second {
+                second = c;
+            }
+        }
+        Looks { sims, best, second }
+    }
+
+    /// The highest cosine among the tracks other than `i`.
+    fn best_other(&self, i: usize) -> f64 {
+        if self.best.1 == i {
+            self.second
+        } else {
+            self.best.0
+        }
     }
 }
 
@@ -771,6 +804,12 @@ fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale:
     }
 }
 
+/// C_ij of eq. 21 from the pair's motion cost (eq. 30), the detection's confidence and the
+/// track's penalty.
+fn pair_cost(motion: f64, d: &Detection, t: &Track, p: &Params) -> f64 {
+    p.cost.lambda_p * motion + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * t.pen
+}
+
 /// Admissible pairs with their eq. 21 cost. Detections are swept by centre u so each track only
 /// looks at detections that could overlap or lie within the distance bound.
 fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Vec<Pair> {
@@ -813,8 +852,7 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
             let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
                 continue;
             };
-            let cost = p.cost.lambda_p * cm + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * t.pen;
-            pairs.push(Pair { track: i, det: dk, cost, motion: cm });
+            pairs.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm });
         }
     }
     pairs
