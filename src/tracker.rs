@@ -347,7 +347,7 @@ impl Tracker {
         }
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
         let gains = self.jitter.gains(p.output.min_gain);
-        let samples = update(&mut self.tracks, &assoc, &plans, &dets, image.as_ref(), gains, p);
+        let samples = update(&mut self.tracks, &mut assoc, &plans, &dets, image.as_ref(), gains, p);
         samples.iter().for_each(|s| self.jitter.add(s));
         if p.variant == Variant::Super {
             adjust_by_neighbours(&mut self.tracks, &before, p);
@@ -387,7 +387,8 @@ impl Tracker {
         self.tracks.retain(|t| !expires(t));
         for (di, d) in dets.iter().enumerate() {
             if !assoc.det_used[di] && d.score >= p.birth.min_conf {
-                self.tracks.push(birth(self.next_uid, d, image.as_ref(), p));
+                let feat = image.as_ref().map(|img| det_hog(&mut assoc.hogs, di, img, &d.bbox));
+                self.tracks.push(birth(self.next_uid, d, feat, p));
                 self.next_uid += 1;
             }
         }
@@ -497,6 +498,18 @@ impl Tracker {
 struct Association {
     matched: Vec<Option<Pair>>,
     det_used: Vec<bool>,
+    /// Each detection's HoG vector, once computed this frame (see [`det_hog`]).
+    hogs: Vec<Option<Vec<f32>>>,
+}
+
+/// The HoG vector of detection `k`, computed at most once a frame: re-identification, the
+/// template update of a match and a birth all read the same one.
+fn det_hog<'h>(hogs: &'h mut [Option<Vec<f32>>], k: usize, img: &ImageView<'_>, d: &Bbox) -> &'h [f32] {
+    hogs[k].get_or_insert_with(|| {
+        let mut f = Vec::new();
+        hog(img, d, &HogLayout::DEFAULT, &mut f);
+        f
+    })
 }
 
 /// Moves every track, prediction and particle by the camera's motion (see the `camera` module).
@@ -523,7 +536,7 @@ fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Dete
         matched[ti] = pairs[first..].iter().take_while(|q| q.track == ti).find(|q| q.det == di).copied();
         det_used[di] = true;
     }
-    Association { matched, det_used }
+    Association { matched, det_used, hogs: vec![None; dets.len()] }
 }
 
 /// Re-identification by appearance (Strengthen and Super, with a frame): an unmatched
@@ -567,7 +580,8 @@ fn reidentify(
             if (d.u - pb.u).abs() > reach * pb.w || (d.v - pb.v).abs() > reach * pb.h {
                 continue;
             }
-            let l = looks[b].get_or_insert_with(|| Looks::new(img, d, tracks, p.output.min_hits));
+            let l = looks[b]
+                .get_or_insert_with(|| Looks::new(det_hog(&mut assoc.hogs, k, img, d), tracks, p.output.min_hits));
             let sim = l.sims[i];
             // Another target that looks about as much like it: appearance cannot tell them apart.
             if l.best_other(i) <= sim - margin {
@@ -594,13 +608,11 @@ struct Looks {
 }
 
 impl Looks {
-    fn new(img: &ImageView<'_>, d: &Bbox, tracks: &[Track], min_hits: u32) -> Self {
-        let mut feat = Vec::new();
-        hog(img, d, &HogLayout::DEFAULT, &mut feat);
+    fn new(feat: &[f32], tracks: &[Track], min_hits: u32) -> Self {
         let sims: Vec<f64> = tracks
             .iter()
             .map(|t| match t.template.as_deref() {
-                Some(tpl) if t.hits >= min_hits => cosine(&feat, tpl),
+                Some(tpl) if t.hits >= min_hits => cosine(feat, tpl),
                 _ => f64::NEG_INFINITY,
             })
             .collect();
@@ -630,7 +642,7 @@ impl Looks {
 /// updates (Simple: eq. 23; Strengthen and Super: eqs. 24, 25) of the others.
 fn update(
     tracks: &mut [Track],
-    assoc: &Association,
+    assoc: &mut Association,
     plans: &[Plan],
     dets: &[Detection],
     image: Option<&ImageView<'_>>,
@@ -638,7 +650,6 @@ fn update(
     p: &Params,
 ) -> Vec<[State; 4]> {
     let mut samples = Vec::new();
-    let mut feat = Vec::new();
     for (i, t) in tracks.iter_mut().enumerate() {
         t.steps += 1;
         match assoc.matched[i] {
@@ -654,8 +665,7 @@ fn update(
                 }
                 t.shown_box = crate::jitter::filter(shown, &t.x, gains);
                 if let Some(img) = image {
-                    hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
-                    t.learn_template(&feat, p.appearance.template_keep);
+                    t.learn_template(det_hog(&mut assoc.hogs, q.det, img, &d.bbox), p.appearance.template_keep);
                 }
             }
             None => match p.variant {
@@ -718,13 +728,12 @@ fn entrance_penalty(tracks: &mut [Track], (w, h): (f64, f64), p: &Params) {
     }
 }
 
-/// A new track from an unmatched confident detection (eq. 22, second line), with its template.
-fn birth(uid: u64, d: &Detection, image: Option<&ImageView<'_>>, p: &Params) -> Track {
+/// A new track from an unmatched confident detection (eq. 22, second line), with its template
+/// (the detection's HoG, when there is a frame).
+fn birth(uid: u64, d: &Detection, feat: Option<&[f32]>, p: &Params) -> Track {
     let mut t = Track::new(uid, &d.bbox, d.score, d.class_id);
-    if let Some(img) = image {
-        let mut feat = Vec::new();
-        hog(img, &d.bbox, &HogLayout::DEFAULT, &mut feat);
-        t.learn_template(&feat, p.appearance.template_keep);
+    if let Some(feat) = feat {
+        t.learn_template(feat, p.appearance.template_keep);
     }
     t
 }
