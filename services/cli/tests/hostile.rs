@@ -234,6 +234,12 @@ fn emptied_management_file_neither_hangs_nor_can_be_emptied_by_another_user() {
 /// the daemon's heap by half a gigabyte a second, starved its stats and made SIGTERM take 24 s.
 /// Now the pending queue is bounded, stats keep coming, and SIGTERM ends the flood at once
 /// (the 1 s figure is bench/README's; here a hang fails).
+///
+/// The publishers flood in bursts of 40 ms with 10 ms pauses: iceoryx2 0.10's subscriber takes
+/// each sample from the first of its connections that holds one, so while the stream's owner
+/// floods without a pause the other two wait in their own (overflowing) buffers and are never
+/// read, let alone counted as foreign; with unbroken floods the count depended on which
+/// publisher connected first.
 #[test]
 fn a_flood_is_bounded_keeps_stats_and_stops_on_sigterm() {
     flood(&[]);
@@ -262,10 +268,15 @@ fn flood(mode: &[&str]) {
                 let dn = svc.detections_event.notifier_builder().create().unwrap();
                 let items: Vec<_> = (0..4).map(|i| det(10.0 + 50.0 * i as f64, 10.0 + k as f64)).collect();
                 let mut id = 1;
+                let mut burst = Instant::now();
                 while !stop.load(Ordering::Relaxed) {
                     send_list(&dp, id, &items, None);
                     let _ = dn.notify();
                     id += 1;
+                    if burst.elapsed() > Duration::from_millis(40) {
+                        std::thread::sleep(Duration::from_millis(10));
+                        burst = Instant::now();
+                    }
                 }
                 id
             })
