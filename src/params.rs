@@ -237,7 +237,9 @@ group! {
         /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
         /// similarity of non-negative HoG vectors is high even between unrelated textures, so
         /// 0.8 kept weak tracks alive on background (hundreds of false positives on the sim
-        /// scenes); 0.9 asks for f_s of about 0.8.
+        /// scenes); 0.9 asks for f_s of about 0.8. 0.85 (Super with frames, tracker seeds 0-3):
+        /// look-alike sims 61-64 81.86 -> 82.54 HOTA, but never-used 85-88 only +0.21 and 81-84
+        /// +0.05, and the demo's barn miscounted in 2 s (0), so 0.9 stays.
         rho_re: f64 = 0.9, Range::Unit;
         /// How far a recovered weak track's state moves towards the swarm's global best: eq.
         /// 24's X^w = X_pred + follow_best * f_g^h (X_g - X_pred), taken only when f_g^h passes
