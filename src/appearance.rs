@@ -195,34 +195,42 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
 /// patch rows and columns once per box, so the inner loop is plain indexing.
 pub fn hog_patch(patch: &mut Patch<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
     let g = Grid::new(b, layout);
-    let mut cols = [[0usize; 3]; 256];
-    let mut rows = [[0usize; 3]; 256];
     let (gx, gy) = (g.gx.min(256), g.gy.min(256));
-    for (i, c) in cols.iter_mut().enumerate().take(gx) {
+    // The patch's buffers, reused from box to box (zeroing fixed 256-entry arrays on every
+    // call cost more than the descriptor's own arithmetic).
+    let mut s = std::mem::take(&mut patch.scratch);
+    s.cols.clear();
+    s.cols.extend((0..gx).map(|i| {
         let x = g.x(i);
-        *c = [patch.col(x - g.dx), patch.col(x), patch.col(x + g.dx)];
-    }
+        [patch.col(x - g.dx), patch.col(x), patch.col(x + g.dx)]
+    }));
     // Columns grow with i, so every row this box reads needs at most [c_lo, c_hi].
-    let (c_lo, c_hi) = (cols[0][0], cols[gx - 1][2]);
-    for (j, r) in rows.iter_mut().enumerate().take(gy) {
+    let (c_lo, c_hi) = (s.cols[0][0], s.cols[gx - 1][2]);
+    s.rows.clear();
+    for j in 0..gy {
         let y = g.y(j);
         let rs = [patch.row(y - g.dy), patch.row(y), patch.row(y + g.dy)];
         for &row in &rs {
             patch.fill(row, c_lo, c_hi + 1);
         }
-        *r = rs.map(|row| row * patch.w);
+        s.rows.push(rs.map(|row| row * patch.w));
     }
     out.clear();
     out.resize(layout.len(), 0.0);
     let d = &patch.data;
-    let (mut gxs, mut gys, mut tmp) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2]);
-    for (j, r) in rows.iter().enumerate().take(gy) {
-        for (i, c) in cols.iter().enumerate().take(gx) {
-            gxs[i] = d[r[1] + c[2]] - d[r[1] + c[0]];
-            gys[i] = d[r[2] + c[1]] - d[r[0] + c[1]];
+    let n = gx * gy;
+    s.grad.resize(4 * n, 0.0);
+    let (gxs, rest) = s.grad.split_at_mut(n);
+    let (gys, rest) = rest.split_at_mut(n);
+    let (mag, pos) = rest.split_at_mut(n);
+    for (j, r) in s.rows.iter().enumerate() {
+        for (i, c) in s.cols.iter().enumerate() {
+            gxs[j * gx + i] = d[r[1] + c[2]] - d[r[1] + c[0]];
+            gys[j * gx + i] = d[r[2] + c[1]] - d[r[0] + c[1]];
         }
-        accumulate_row(out, j / layout.samples, layout, &gxs[..gx], &gys[..gx], &mut tmp);
     }
+    accumulate(out, layout, 0, gx, gxs, gys, mag, pos);
+    patch.scratch = s;
     normalise(out);
 }
 
@@ -237,30 +245,42 @@ fn fast_floor(x: f64) -> f64 {
     }
 }
 
-/// Adds one grid row of gradients (`gx`, `gy`, one pair per sample column) to cell row `cy`
-/// of the histogram, each to its cell's two nearest orientation bins. Magnitudes and bin
-/// positions come first, in a loop without branches that the compiler vectorises; the scatter
-/// into the bins follows.
-fn accumulate_row(out: &mut [f32], cy: usize, layout: &HogLayout, gx: &[f32], gy: &[f32], tmp: &mut [[f32; 256]; 2]) {
-    let n = gx.len().min(256);
+/// Adds grid rows of gradients (`gx`, `gy`: `cols` pairs a row, the first row being grid row
+/// `first_row`) to the histogram, each to its cell's two nearest orientation bins. Magnitudes
+/// and bin positions of all of them come first, in a loop without branches that the compiler
+/// vectorises; the scatter into the bins follows, row by row in the same order.
+#[allow(clippy::too_many_arguments)]
+fn accumulate(
+    out: &mut [f32],
+    layout: &HogLayout,
+    first_row: usize,
+    cols: usize,
+    gx: &[f32],
+    gy: &[f32],
+    mag: &mut [f32],
+    pos: &mut [f32],
+) {
+    let n = gx.len().min(gy.len()).min(mag.len()).min(pos.len());
     let bins = layout.bins;
     let per_bin = layout.bins as f32 / std::f32::consts::PI;
-    let [mag, pos] = tmp;
     for k in 0..n {
         mag[k] = (gx[k] * gx[k] + gy[k] * gy[k]).sqrt();
         // Bin centres sit at (b + 0.5) bin widths; shifted by one bin, pos lies in
         // [0.5, bins + 0.5), so truncation is floor.
         pos[k] = unsigned_angle(gy[k], gx[k]) * per_bin + 0.5;
     }
-    let row = cy * layout.cells_x;
-    for k in 0..n {
-        let t = (pos[k] as usize).min(bins);
-        let frac = pos[k] - t as f32;
-        let lo = if t == 0 { bins - 1 } else { t - 1 };
-        let hi = if t >= bins { 0 } else { t };
-        let base = (row + k / layout.samples) * bins;
-        out[base + lo] += mag[k] * (1.0 - frac);
-        out[base + hi] += mag[k] * frac;
+    for (r, (mag, pos)) in mag[..n].chunks(cols.max(1)).zip(pos[..n].chunks(cols.max(1))).enumerate() {
+        let row = (first_row + r) / layout.samples * layout.cells_x;
+        for (k, (&m, &p)) in mag.iter().zip(pos).enumerate() {
+            // Through i32: the same whole part (p is finite and small), one instruction.
+            let t = (p as i32 as usize).min(bins);
+            let frac = p - t as f32;
+            let lo = if t == 0 { bins - 1 } else { t - 1 };
+            let hi = if t >= bins { 0 } else { t };
+            let base = (row + k / layout.samples) * bins;
+            out[base + lo] += m * (1.0 - frac);
+            out[base + hi] += m * frac;
+        }
     }
 }
 
@@ -294,6 +314,17 @@ pub struct Patch<'a> {
     /// Columns of each row read so far: [lo, hi), empty when lo == hi.
     filled: Vec<(u32, u32)>,
     data: Vec<f32>,
+    /// Buffers of [`hog_patch`].
+    scratch: HogScratch,
+}
+
+/// A box's sample grid in patch columns and rows, and one grid row's gradients, magnitudes
+/// and bin positions.
+#[derive(Debug, Clone, Default)]
+struct HogScratch {
+    cols: Vec<[usize; 3]>,
+    rows: Vec<[usize; 3]>,
+    grad: Vec<f32>,
 }
 
 /// Largest patch side in grid cells; a larger region is sampled more coarsely.
@@ -321,7 +352,19 @@ impl<'a> Patch<'a> {
         let row_y = (0..h)
             .map(|j| (fast_floor(y0 + (j as f64 + 0.5) * step) as isize).clamp(0, img.height as isize - 1) as usize)
             .collect();
-        Patch { img: *img, x0, y0, step, w, h, col_bytes, row_y, filled: vec![(0, 0); h], data: vec![0.0; w * h] }
+        Patch {
+            img: *img,
+            x0,
+            y0,
+            step,
+            w,
+            h,
+            col_bytes,
+            row_y,
+            filled: vec![(0, 0); h],
+            data: vec![0.0; w * h],
+            scratch: HogScratch::default(),
+        }
     }
 
     /// Makes sure columns [c0, c1) of patch row `r` hold luma.
@@ -436,7 +479,8 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
             gxs[i] = luma(x + g.dx, y) - luma(x - g.dx, y);
             gys[i] = luma(x, y + g.dy) - luma(x, y - g.dy);
         }
-        accumulate_row(out, j / layout.samples, layout, &gxs[..gx], &gys[..gx], &mut tmp);
+        let [mag, pos] = &mut tmp;
+        accumulate(out, layout, j, gx, &gxs[..gx], &gys[..gx], mag, pos);
     }
     normalise(out);
 }
