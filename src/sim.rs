@@ -126,11 +126,16 @@ pub struct Conditions {
     /// Posts: four upright posts in front of the scene (a barn's stall posts, a street's
     /// lamp posts), fixed in the world, that hide whatever walks behind them.
     pub posts: bool,
+    /// Targets move in groups: people walk in twos to fours side by side, cows follow one
+    /// another in file. A group's members take its first member's steps (and a cow its
+    /// walking, standing and lying), held near their places beside it by a spring, so that
+    /// a hidden member's neighbours tell where it went. Not part of [`Conditions::HARD`].
+    pub groups: bool,
 }
 
 impl Conditions {
     /// Every condition on.
-    pub const HARD: Conditions = Conditions { alike: true, lighting: true, blur: true, posts: true };
+    pub const HARD: Conditions = Conditions { alike: true, lighting: true, blur: true, posts: true, groups: false };
 }
 
 /// One view per frame (index 0 is frame 1) for `path`, seeded apart from the scene so that a
@@ -223,6 +228,8 @@ struct Agent {
     mode: u8, // barn: 0 walk, 1 stand, 2 lie
     bad: bool,
     texture: u64,
+    /// With [`Conditions::groups`]: the group's first member and this one's place from it.
+    leader: Option<(u64, f64, f64)>,
 }
 
 fn clamp01(x: f64) -> f64 {
@@ -303,6 +310,7 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
                     mode: 0,
                     bad: false,
                     texture,
+                    leader: None,
                 }
             }
             Scene::Barn => Agent {
@@ -316,17 +324,58 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
                 mode: (rng.below(3)) as u8,
                 bad: false,
                 texture,
+                leader: None,
             },
         }
     };
-    for _ in 0..target {
-        let a = spawn(&mut rng, true, &mut next_id);
-        agents.push(a);
+    // Group draws come from a stream of their own, so the scene's own draws stay as they are.
+    let mut group_rng = Stream::keyed(seed, 0, 0, 0x6709);
+    let spawn_group = |rng: &mut Stream, group_rng: &mut Stream, initial: bool, next_id: &mut u64| -> Vec<Agent> {
+        let first = spawn(rng, initial, next_id);
+        if !conditions.groups {
+            return vec![first];
+        }
+        let r = group_rng.uniform();
+        let size = match scene {
+            Scene::Crowd => 1 + (r > 0.25) as usize + (r > 0.6) as usize + (r > 0.85) as usize,
+            Scene::Barn => 1 + (r > 0.3) as usize + (r > 0.7) as usize,
+        };
+        let (hc, hs) = (first.heading.cos(), first.heading.sin());
+        let mut out = Vec::with_capacity(size);
+        for k in 1..size {
+            let mut m = spawn(rng, initial, next_id);
+            // People side by side (across the heading), cows in file (along it).
+            let (du, dv) = match scene {
+                Scene::Crowd => {
+                    let side = if k % 2 == 1 { 1.0 } else { -1.0 } * k.div_ceil(2) as f64;
+                    let gap = side * (60.0 + group_rng.uniform() * 30.0);
+                    (-hs * gap, hc * gap)
+                }
+                Scene::Barn => {
+                    let back = -(k as f64) * (first.base_w + 20.0 + group_rng.uniform() * 40.0);
+                    let across = group_rng.symmetric() * 40.0;
+                    (hc * back - hs * across, hs * back + hc * across)
+                }
+            };
+            m.u = first.u + du;
+            m.v = first.v + dv;
+            m.heading = first.heading;
+            m.speed = first.speed;
+            m.mode = first.mode;
+            m.leader = Some((first.id, du, dv));
+            out.push(m);
+        }
+        out.insert(0, first);
+        out
+    };
+    while agents.len() < target {
+        let group = spawn_group(&mut rng, &mut group_rng, true, &mut next_id);
+        agents.extend(group);
     }
     let mut out = Vec::with_capacity(frames);
     for view in &views {
-        // Motion.
-        for a in agents.iter_mut() {
+        // Motion: first whoever leads (or walks alone), then the groups' other members.
+        for a in agents.iter_mut().filter(|a| a.leader.is_none()) {
             match scene {
                 Scene::Crowd => {
                     a.heading += rng.normal() * 0.03;
@@ -363,11 +412,14 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
                 }
             }
         }
+        if conditions.groups {
+            follow_leaders(&mut agents, &mut group_rng, scene, wf, hf);
+        }
         if scene == Scene::Crowd {
             agents.retain(|a| a.u > -60.0 && a.u < wf + 60.0 && a.v > 120.0 && a.v < hf + 60.0);
             while agents.len() < target && rng.uniform() < 0.3 {
-                let a = spawn(&mut rng, false, &mut next_id);
-                agents.push(a);
+                let group = spawn_group(&mut rng, &mut group_rng, false, &mut next_id);
+                agents.extend(group);
             }
         }
         // Ground truth with visibility from depth order.
@@ -440,6 +492,32 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
         out.push(frame);
     }
     Sequence { scene, width, height, fps, frames: out, views, seed, conditions, posts }
+}
+
+/// Moves each group member by its leader's step, pulled a tenth of the way to its place
+/// beside the leader, with a little jitter of its own; one whose leader has left walks on alone.
+fn follow_leaders(agents: &mut [Agent], rng: &mut Stream, scene: Scene, wf: f64, hf: f64) {
+    let leaders: Vec<(u64, f64, f64, f64, f64, u8)> =
+        agents.iter().filter(|a| a.leader.is_none()).map(|a| (a.id, a.u, a.v, a.heading, a.speed, a.mode)).collect();
+    for a in agents.iter_mut() {
+        let Some((lid, du, dv)) = a.leader else { continue };
+        let Some(&(_, lu, lv, heading, speed, mode)) = leaders.iter().find(|l| l.0 == lid) else {
+            a.leader = None;
+            continue;
+        };
+        a.heading = heading;
+        a.speed = speed;
+        a.mode = mode;
+        let moving = scene == Scene::Crowd || mode == 0;
+        let (su, sv) = if moving { (speed * heading.cos(), speed * heading.sin()) } else { (0.0, 0.0) };
+        let jitter = if moving { 0.3 } else { 0.05 };
+        a.u += su + 0.1 * (lu + du - su - a.u) + rng.normal() * jitter;
+        a.v += sv + 0.1 * (lv + dv - sv - a.v) + rng.normal() * jitter;
+        if scene == Scene::Barn {
+            a.u = a.u.clamp(90.0, wf - 90.0);
+            a.v = a.v.clamp(60.0, hf - 60.0);
+        }
+    }
 }
 
 /// Four upright posts spread over the width, each 2-4 % of it wide, reaching above and below
@@ -697,6 +775,36 @@ mod tests {
         for x in (x0.ceil() as usize)..((x0 + w) as usize) {
             let i = ((y0.ceil() as usize + 3) * 1280 + x) * 3;
             assert!([[232, 230, 222], [28, 26, 26]].contains(&[h[i], h[i + 1], h[i + 2]]), "{:?}", &h[i..i + 3]);
+        }
+    }
+
+    #[test]
+    fn groups_move_together() {
+        // Pairs of targets within two box widths that made the same step (within 3 px) over
+        // ten frames while walking, summed over the scene: a few by chance, many in groups.
+        let together = |s: &Sequence| {
+            let mut n = 0;
+            for w in s.frames.windows(11).step_by(10) {
+                let (a, b) = (&w[0].gt, &w[10].gt);
+                let step =
+                    |g: &GtObject| b.iter().find(|o| o.id == g.id).map(|o| (o.bbox.u - g.bbox.u, o.bbox.v - g.bbox.v));
+                for (i, g) in a.iter().enumerate() {
+                    for o in &a[i + 1..] {
+                        let near = (g.bbox.u - o.bbox.u).hypot(g.bbox.v - o.bbox.v) < 2.0 * g.bbox.w.max(g.bbox.h);
+                        if let (true, Some(d1), Some(d2)) = (near, step(g), step(o)) {
+                            n += usize::from(d1.0.hypot(d1.1) > 5.0 && (d1.0 - d2.0).hypot(d1.1 - d2.1) < 3.0);
+                        }
+                    }
+                }
+            }
+            n
+        };
+        for scene in [Scene::Crowd, Scene::Barn] {
+            let plain = generate(scene, 300, 4);
+            let groups =
+                generate_in(scene, 300, 4, CameraPath::Static, Conditions { groups: true, ..Default::default() });
+            let (g, p) = (together(&groups), together(&plain));
+            assert!(g >= 20 && g > 4 * p, "{scene:?}: {g} pairs in groups, {p} without");
         }
     }
 

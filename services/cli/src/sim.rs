@@ -39,7 +39,10 @@ pub struct Args {
     /// Four upright posts in front of the scene that hide whatever passes behind them.
     #[arg(long)]
     posts: bool,
-    /// All four of --alike, --lighting, --blur and --posts.
+    /// Targets move in groups: people side by side in twos to fours, cows in file.
+    #[arg(long)]
+    groups: bool,
+    /// All four of --alike, --lighting, --blur and --posts (add --groups to move in groups).
     #[arg(long)]
     hard: bool,
 }
@@ -49,9 +52,9 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--frames must be at least 1");
     }
     let conditions = if a.hard {
-        Conditions::HARD
+        Conditions { groups: a.groups, ..Conditions::HARD }
     } else {
-        Conditions { alike: a.alike, lighting: a.lighting, blur: a.blur, posts: a.posts }
+        Conditions { alike: a.alike, lighting: a.lighting, blur: a.blur, posts: a.posts, groups: a.groups }
     };
     let seq = generate_in(a.scene, a.frames, a.seed, a.camera, conditions);
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
