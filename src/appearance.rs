@@ -318,8 +318,8 @@ pub struct Patch<'a> {
     scratch: HogScratch,
 }
 
-/// A box's sample grid in patch columns and rows, and one grid row's gradients, magnitudes
-/// and bin positions.
+/// A box's sample grid in patch columns and rows, and its samples' gradients, magnitudes and
+/// bin positions.
 #[derive(Debug, Clone, Default)]
 struct HogScratch {
     cols: Vec<[usize; 3]>,

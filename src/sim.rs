@@ -341,9 +341,10 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
             Scene::Barn => 1 + (r > 0.3) as usize + (r > 0.7) as usize,
         };
         let (hc, hs) = (first.heading.cos(), first.heading.sin());
-        let mut out = Vec::with_capacity(size);
+        let mut out = vec![first];
         for k in 1..size {
             let mut m = spawn(rng, initial, next_id);
+            let lead = &out[0];
             // People side by side (across the heading), cows in file (along it).
             let (du, dv) = match scene {
                 Scene::Crowd => {
@@ -352,20 +353,15 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
                     (-hs * gap, hc * gap)
                 }
                 Scene::Barn => {
-                    let back = -(k as f64) * (first.base_w + 20.0 + group_rng.uniform() * 40.0);
+                    let back = -(k as f64) * (lead.base_w + 20.0 + group_rng.uniform() * 40.0);
                     let across = group_rng.symmetric() * 40.0;
                     (hc * back - hs * across, hs * back + hc * across)
                 }
             };
-            m.u = first.u + du;
-            m.v = first.v + dv;
-            m.heading = first.heading;
-            m.speed = first.speed;
-            m.mode = first.mode;
-            m.leader = Some((first.id, du, dv));
+            (m.u, m.v, m.heading, m.speed, m.mode) = (lead.u + du, lead.v + dv, lead.heading, lead.speed, lead.mode);
+            m.leader = Some((lead.id, du, dv));
             out.push(m);
         }
-        out.insert(0, first);
         out
     };
     while agents.len() < target {
