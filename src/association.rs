@@ -87,7 +87,7 @@ pub fn assign(unmatched: &[f64], n_dets: usize, pairs: &[Pair]) -> Vec<(usize, u
     let mut group_of_pair: Vec<(usize, usize)> =
         pairs.iter().enumerate().map(|(k, p)| (find(&mut parent, p.track), k)).collect();
     group_of_pair.sort_unstable();
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(n_tracks.min(n_dets));
     let mut start = 0;
     while start < group_of_pair.len() {
         let root = group_of_pair[start].0;

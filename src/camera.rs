@@ -79,39 +79,47 @@ pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option
     if min_inliers == 0 || predicted.len() < min_inliers || dets.len() < min_inliers {
         return None;
     }
-    // 1. Candidate pairs (track, displacement), and how many tracks have a detection within
-    // the dead band of their prediction.
-    let mut cands: Vec<(usize, f64, f64)> = Vec::new();
-    let mut still = 0;
     // The detections by x, so each track looks only at those within its reach (a slightly
-    // wider window, then the exact test); the pairs that pass are taken in the detections' own
-    // order, so the candidates are the same, in the same order, as from a scan of every one.
+    // wider window, then the exact test).
     let by_u = crate::geometry::order_by(dets.iter().map(|d| d.u));
     let us: Vec<f64> = by_u.iter().map(|&k| dets[k].u).collect();
-    let mut hits: Vec<usize> = Vec::new();
-    for (i, p) in predicted.iter().enumerate() {
-        let reach = SEARCH * p.h;
+    let window = |p: &Bbox, reach: f64| {
         let slack = reach.abs() * 1e-6 + 1e-9;
         let lo = us.partition_point(|&u| u < p.u - reach - slack);
         let hi = us.partition_point(|&u| u <= p.u + reach + slack).max(lo);
-        let similar = |a: f64, b: f64| a <= b * SIZE_RATIO && b <= a * SIZE_RATIO;
-        hits.clear();
-        hits.extend(by_u[lo..hi].iter().copied().filter(|&k| {
-            let d = &dets[k];
-            (d.u - p.u).abs() < reach && (d.v - p.v).abs() < reach && similar(d.w, p.w) && similar(d.h, p.h)
-        }));
-        hits.sort_unstable();
-        let mut here = false;
-        for d in hits.iter().map(|&k| &dets[k]) {
-            let (du, dv) = (d.u - p.u, d.v - p.v);
-            cands.push((i, du, dv));
-            here |= du * du + dv * dv < (DEADBAND * p.w).powi(2);
-        }
-        still += here as usize;
+        &by_u[lo..hi]
+    };
+    let similar = |a: f64, b: f64| a <= b * SIZE_RATIO && b <= a * SIZE_RATIO;
+    let votes_for = |p: &Bbox, d: &Bbox| {
+        let reach = SEARCH * p.h;
+        (d.u - p.u).abs() < reach && (d.v - p.v).abs() < reach && similar(d.w, p.w) && similar(d.h, p.h)
+    };
+    let within_deadband = |p: &Bbox, d: &Bbox| {
+        let (du, dv) = (d.u - p.u, d.v - p.v);
+        du * du + dv * dv < (DEADBAND * p.w).powi(2)
+    };
+    // Most targets where they were predicted (a detection that may vote within the dead band
+    // of the prediction): the camera has not moved. The usual case, told from the narrow
+    // window of the dead band alone; the vote below would only confirm it at many times the
+    // cost.
+    let still = predicted
+        .iter()
+        .filter(|p| window(p, DEADBAND * p.w).iter().any(|&k| votes_for(p, &dets[k]) && within_deadband(p, &dets[k])))
+        .count();
+    if 2 * still >= predicted.len() {
+        return None;
     }
-    // Most targets where they were predicted: the camera has not moved (the usual case, and
-    // the vote below would only confirm it at many times the cost).
-    if cands.is_empty() || 2 * still >= predicted.len() {
+    // 1. Candidate pairs (track, displacement), each track's in the detections' own order, so
+    // they are the same, in the same order, as from a scan of every detection.
+    let mut cands: Vec<(usize, f64, f64)> = Vec::with_capacity(4 * predicted.len());
+    let mut hits: Vec<usize> = Vec::new();
+    for (i, p) in predicted.iter().enumerate() {
+        hits.clear();
+        hits.extend(window(p, SEARCH * p.h).iter().copied().filter(|&k| votes_for(p, &dets[k])));
+        hits.sort_unstable();
+        cands.extend(hits.iter().map(|&k| (i, dets[k].u - p.u, dets[k].v - p.v)));
+    }
+    if cands.is_empty() {
         return None;
     }
     let mut widths: Vec<f64> = predicted.iter().map(|b| b.w).collect();

@@ -75,6 +75,16 @@ struct Particle {
 /// Runs Alg. 1 on `init` and resamples; the refined particles come back in `init`'s buffer.
 /// Deterministic given `rng`.
 pub fn optimise(init: Vec<State>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
+    SWARM.with_borrow_mut(|sw| run(init, sw, ctx, p, rng))
+}
+
+thread_local! {
+    /// The swarm's state, one buffer a thread reused for every target (no allocation per
+    /// swarm; a buffer's contents never outlive one call, so results do not depend on it).
+    static SWARM: std::cell::RefCell<Vec<Particle>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
     let (sh, sp, si) = p.fitness_weights();
     let appearance = match (ctx.image, ctx.template) {
         (Some(img), Some(t)) => Some((img, t)),
@@ -83,19 +93,17 @@ pub fn optimise(init: Vec<State>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut 
     let lambda_s = if appearance.is_some() { p.fitness.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = init.len();
-    // One allocation for the whole swarm's state; HoG buffers only when appearance is used.
-    let mut sw: Vec<Particle> = init
-        .iter()
-        .map(|s| Particle {
-            x: *s,
-            vel: State::zeros(),
-            prev_x: *s,
-            prev_diag: 0.0,
-            pbest: *s,
-            pbest_f: f64::NEG_INFINITY,
-            pbest_terms: FitnessTerms::default(),
-        })
-        .collect();
+    // HoG buffers only when appearance is used.
+    sw.clear();
+    sw.extend(init.iter().map(|s| Particle {
+        x: *s,
+        vel: State::zeros(),
+        prev_x: *s,
+        prev_diag: 0.0,
+        pbest: *s,
+        pbest_f: f64::NEG_INFINITY,
+        pbest_terms: FitnessTerms::default(),
+    }));
     let mut feats: Vec<[Vec<f32>; 2]> =
         if appearance.is_some() { (0..n).map(|_| [Vec::new(), Vec::new()]).collect() } else { Vec::new() };
     let mut g = 0usize;
@@ -183,7 +191,7 @@ pub fn optimise(init: Vec<State>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut 
 
     let gbest = sw[g].pbest;
     let mut particles = init;
-    for (s, (x, q)) in particles.iter_mut().zip(&sw).enumerate() {
+    for (s, (x, q)) in particles.iter_mut().zip(sw.iter()).enumerate() {
         *x = if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest };
     }
     let gbest_terms = sw[g].pbest_terms;

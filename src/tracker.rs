@@ -243,20 +243,14 @@ impl Tracker {
         let p = &self.params;
         let layout = HogLayout::DEFAULT;
         let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, p)).collect();
-        let neighbours = if p.variant == Variant::Super {
-            neighbour_lists(&self.tracks, &predicted, 1.0)
-        } else {
-            vec![Vec::new(); self.tracks.len()]
-        };
         let tracks = &self.tracks;
         // Every track's neighbours in one list, track by track (`starts`), made once.
-        let mut starts = Vec::with_capacity(tracks.len() + 1);
-        let mut flat = Vec::new();
-        for list in &neighbours {
-            starts.push(flat.len());
-            flat.extend(list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }));
-        }
-        starts.push(flat.len());
+        let (starts, flat) = if p.variant == Variant::Super {
+            let (starts, of) = neighbour_lists(&predicted, 1.0);
+            (starts, of.iter().map(|&(_, j)| Neighbour { x: predicted[j], v: tracks[j].v }).collect())
+        } else {
+            (vec![0; tracks.len() + 1], Vec::new())
+        };
         let seed = self.seed;
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
@@ -393,7 +387,7 @@ impl Tracker {
             }
         }
         let warmup = self.frames_seen <= p.output.min_hits as u64;
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(self.tracks.len());
         for t in self.tracks.iter_mut().filter(|t| p.output.reports(t, warmup)) {
             let id = *t.id.get_or_insert_with(|| {
                 self.next_id += 1;
@@ -649,7 +643,7 @@ fn update(
     gains: [f64; 4],
     p: &Params,
 ) -> Vec<[State; 4]> {
-    let mut samples = Vec::new();
+    let mut samples = Vec::with_capacity(tracks.len());
     for (i, t) in tracks.iter_mut().enumerate() {
         t.steps += 1;
         match assoc.matched[i] {
@@ -701,12 +695,13 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
     if p.camera.min_tracks == 0 {
         return;
     }
-    let (mut du, mut dv): (Vec<f64>, Vec<f64>) = tracks
-        .iter()
-        .zip(before)
-        .filter(|(t, b)| t.state == TrackState::Strong && b.2 && t.hits > p.output.min_hits + 1)
-        .map(|(t, b)| (t.v[0] - b.1[0], t.v[1] - b.1[1]))
-        .unzip();
+    let (mut du, mut dv) = (Vec::with_capacity(tracks.len()), Vec::with_capacity(tracks.len()));
+    for (t, b) in tracks.iter().zip(before) {
+        if t.state == TrackState::Strong && b.2 && t.hits > p.output.min_hits + 1 {
+            du.push(t.v[0] - b.1[0]);
+            dv.push(t.v[1] - b.1[1]);
+        }
+    }
     if du.len() < p.camera.min_tracks as usize {
         return;
     }
@@ -767,13 +762,15 @@ fn filter_detections(dets: &[Detection]) -> (Vec<Detection>, usize) {
 }
 
 /// For each track, the other tracks whose predicted centre lies within `scale` times its
-/// diagonal (the adaptive range epsilon_nei of eq. 29). A sweep over centres sorted by u.
-fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec<usize>> {
-    let n = tracks.len();
+/// diagonal (the adaptive range epsilon_nei of eq. 29), as one list of (track, neighbour)
+/// sorted by both and each track's start in it (`starts[i]..starts[i + 1]`). A sweep over
+/// centres sorted by u.
+fn neighbour_lists(predicted: &[State], scale: f64) -> (Vec<usize>, Vec<(usize, usize)>) {
+    let n = predicted.len();
     let order = order_by(predicted.iter().map(|s| s[0]));
     let radius: Vec<f64> = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).collect();
     let max_r = radius.iter().copied().fold(0.0, f64::max);
-    let mut out = vec![Vec::new(); n];
+    let mut of = Vec::with_capacity(8 * n);
     for (k, &i) in order.iter().enumerate() {
         let r = radius[i];
         let (ui, vi) = (predicted[i][0], predicted[i][1]);
@@ -785,17 +782,23 @@ fn neighbour_lists(tracks: &[Track], predicted: &[State], scale: f64) -> Vec<Vec
             let rj = radius[j];
             let d = (du * du + (predicted[j][1] - vi).powi(2)).sqrt();
             if d < r {
-                out[i].push(j);
+                of.push((i, j));
             }
             if d < rj {
-                out[j].push(i);
+                of.push((j, i));
             }
         }
     }
-    for l in out.iter_mut() {
-        l.sort_unstable();
+    of.sort_unstable();
+    let mut starts = Vec::with_capacity(n + 1);
+    let mut k = 0;
+    for i in 0..=n {
+        while k < of.len() && of[k].0 < i {
+            k += 1;
+        }
+        starts.push(k);
     }
-    out
+    (starts, of)
 }
 
 fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale: f64) -> Option<Vec<State>> {
@@ -827,8 +830,8 @@ fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: 
     let max_det_diag = dets.iter().map(|d| d.bbox.diagonal()).fold(0.0, f64::max);
     let max_det_w = dets.iter().map(|d| d.bbox.w).fold(0.0, f64::max);
     let max_det_h = dets.iter().map(|d| d.bbox.h).fold(0.0, f64::max);
-    let mut pairs = Vec::new();
-    let mut diagonals = Vec::new();
+    let mut pairs = Vec::with_capacity(4 * tracks.len());
+    let mut diagonals = Vec::with_capacity(p.pso.particles);
     for (i, t) in tracks.iter().enumerate() {
         let pb = Bbox::from_state(&predicted[i]);
         let gate = t.gate(p);
