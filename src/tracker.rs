@@ -246,8 +246,8 @@ impl Tracker {
         let tracks = &self.tracks;
         // Every track's neighbours in one list, track by track (`starts`), made once.
         let (starts, flat) = if p.variant == Variant::Super {
-            let (starts, of) = neighbour_lists(&predicted, 1.0);
-            (starts, of.iter().map(|&(_, j)| Neighbour { x: predicted[j], v: tracks[j].v }).collect())
+            let (starts, list) = neighbour_lists(&predicted, 1.0);
+            (starts, list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect())
         } else {
             (vec![0; tracks.len() + 1], Vec::new())
         };
@@ -762,15 +762,16 @@ fn filter_detections(dets: &[Detection]) -> (Vec<Detection>, usize) {
 }
 
 /// For each track, the other tracks whose predicted centre lies within `scale` times its
-/// diagonal (the adaptive range epsilon_nei of eq. 29), as one list of (track, neighbour)
-/// sorted by both and each track's start in it (`starts[i]..starts[i + 1]`). A sweep over
-/// centres sorted by u.
-fn neighbour_lists(predicted: &[State], scale: f64) -> (Vec<usize>, Vec<(usize, usize)>) {
+/// diagonal (the adaptive range epsilon_nei of eq. 29), in ascending order, all in one list:
+/// track `i`'s are `list[starts[i]..starts[i + 1]]`. A sweep over centres sorted by u.
+fn neighbour_lists(predicted: &[State], scale: f64) -> (Vec<usize>, Vec<usize>) {
     let n = predicted.len();
     let order = order_by(predicted.iter().map(|s| s[0]));
     let radius: Vec<f64> = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).collect();
     let max_r = radius.iter().copied().fold(0.0, f64::max);
-    let mut of = Vec::with_capacity(8 * n);
+    // (track, neighbour) pairs as found, then placed track by track.
+    let mut found = Vec::with_capacity(8 * n);
+    let mut starts = vec![0usize; n + 1];
     for (k, &i) in order.iter().enumerate() {
         let r = radius[i];
         let (ui, vi) = (predicted[i][0], predicted[i][1]);
@@ -779,26 +780,36 @@ fn neighbour_lists(predicted: &[State], scale: f64) -> (Vec<usize>, Vec<(usize, 
             if du > max_r {
                 break;
             }
+            let dv = predicted[j][1] - vi;
+            // Farther apart in v alone than any range: neither is the other's neighbour.
+            if dv.abs() > max_r {
+                continue;
+            }
             let rj = radius[j];
-            let d = (du * du + (predicted[j][1] - vi).powi(2)).sqrt();
+            let d = (du * du + dv.powi(2)).sqrt();
             if d < r {
-                of.push((i, j));
+                found.push((i, j));
+                starts[i + 1] += 1;
             }
             if d < rj {
-                of.push((j, i));
+                found.push((j, i));
+                starts[j + 1] += 1;
             }
         }
     }
-    of.sort_unstable();
-    let mut starts = Vec::with_capacity(n + 1);
-    let mut k = 0;
-    for i in 0..=n {
-        while k < of.len() && of[k].0 < i {
-            k += 1;
-        }
-        starts.push(k);
+    for i in 0..n {
+        starts[i + 1] += starts[i];
     }
-    (starts, of)
+    let mut list = vec![0usize; found.len()];
+    let mut next = starts.clone();
+    for &(i, j) in &found {
+        list[next[i]] = j;
+        next[i] += 1;
+    }
+    for i in 0..n {
+        list[starts[i]..starts[i + 1]].sort_unstable();
+    }
+    (starts, list)
 }
 
 fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale: f64) -> Option<Vec<State>> {
