@@ -95,25 +95,27 @@ pub fn assign(unmatched: &[f64], n_dets: usize, pairs: &[Pair]) -> Vec<(usize, u
         while end < group_of_pair.len() && group_of_pair[end].0 == root {
             end += 1;
         }
-        let group: Vec<&Pair> = group_of_pair[start..end].iter().map(|&(_, k)| &pairs[k]).collect();
-        solve_group(&group, unmatched, &mut out);
+        solve_group(pairs, &group_of_pair[start..end], unmatched, &mut out);
         start = end;
     }
     out.sort_unstable();
     out
 }
 
-fn solve_group(group: &[&Pair], unmatched: &[f64], out: &mut Vec<(usize, usize)>) {
-    if group.len() == 1 {
-        if group[0].cost < unmatched[group[0].track] {
-            out.push((group[0].track, group[0].det));
+/// Solves one group: `members` are (group, index into `pairs`).
+fn solve_group(pairs: &[Pair], members: &[(usize, usize)], unmatched: &[f64], out: &mut Vec<(usize, usize)>) {
+    if let [(_, k)] = members {
+        let p = &pairs[*k];
+        if p.cost < unmatched[p.track] {
+            out.push((p.track, p.det));
         }
         return;
     }
-    let mut rows: Vec<usize> = group.iter().map(|p| p.track).collect();
+    let group = || members.iter().map(|&(_, k)| &pairs[k]);
+    let mut rows: Vec<usize> = group().map(|p| p.track).collect();
     rows.sort_unstable();
     rows.dedup();
-    let mut cols: Vec<usize> = group.iter().map(|p| p.det).collect();
+    let mut cols: Vec<usize> = group().map(|p| p.det).collect();
     cols.sort_unstable();
     cols.dedup();
     let (r, c) = (rows.len(), cols.len());
@@ -121,7 +123,7 @@ fn solve_group(group: &[&Pair], unmatched: &[f64], out: &mut Vec<(usize, usize)>
     for (i, &t) in rows.iter().enumerate() {
         m[(i, c + i)] = (unmatched[t].clamp(0.0, 1.0) * SCALE).round() as i64;
     }
-    for p in group {
+    for p in group() {
         let i = rows.binary_search(&p.track).expect("row present");
         let j = cols.binary_search(&p.det).expect("col present");
         m[(i, j)] = (p.cost.clamp(0.0, 1.0) * SCALE).round() as i64;
