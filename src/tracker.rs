@@ -956,6 +956,28 @@ mod tests {
     }
 
     #[test]
+    fn neighbour_lists_match_a_scan_of_every_pair() {
+        // Boxes of many sizes, some on the same spot, some far apart in v only.
+        let mut r = Stream::keyed(5, 0, 0, 0);
+        let predicted: Vec<State> = (0..60)
+            .map(|k| {
+                let (u, v) = if k % 7 == 0 { (50.0, 50.0) } else { (r.uniform() * 400.0, r.uniform() * 3000.0) };
+                State::new(u, v, 5.0 + r.uniform() * 60.0, 10.0 + r.uniform() * 120.0)
+            })
+            .collect();
+        let (starts, list) = neighbour_lists(&predicted, 1.0);
+        assert_eq!(starts.len(), predicted.len() + 1);
+        for (i, a) in predicted.iter().enumerate() {
+            let r = Bbox::from_state(a).diagonal();
+            let want: Vec<usize> = (0..predicted.len())
+                .filter(|&j| j != i && ((predicted[j][0] - a[0]).powi(2) + (predicted[j][1] - a[1]).powi(2)).sqrt() < r)
+                .collect();
+            assert_eq!(&list[starts[i]..starts[i + 1]], &want[..], "track {i}");
+        }
+        assert!(!list.is_empty());
+    }
+
+    #[test]
     fn invalid_detections_are_counted() {
         let mut tr = Tracker::new(Params::default(), 1).unwrap();
         let bad = [
