@@ -511,8 +511,15 @@ const FRAC_PI_4: f32 = std::f32::consts::FRAC_PI_4;
 /// Cosine similarity of two non-negative vectors, in [0, 1]. Two blank regions are alike (1);
 /// a blank and a textured one are not (0).
 pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
-    // Four partial sums per quantity, so the additions do not wait on each other.
-    let (mut dot, mut na, mut nb) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+    let (dot, na) = dot_and_norm(a, b);
+    cosine_from(dot, na, dot_and_norm(b, b).1)
+}
+
+/// The sums of [`cosine`]: a.b and a.a, in four partial sums each (so the additions do not
+/// wait on each other) added up the same way every time, so a vector's squared norm comes
+/// out the same to the bit whichever vector it is paired with and can be kept.
+pub fn dot_and_norm(a: &[f32], b: &[f32]) -> (f64, f64) {
+    let (mut dot, mut na) = ([0.0f64; 4], [0.0f64; 4]);
     let n = a.len().min(b.len());
     let (ca, cb) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4));
     let (ra, rb) = (ca.remainder(), cb.remainder());
@@ -521,17 +528,44 @@ pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
             let (x, y) = (x[k] as f64, y[k] as f64);
             dot[k] += x * y;
             na[k] += x * x;
-            nb[k] += y * y;
         }
     }
     for (x, y) in ra.iter().zip(rb) {
         let (x, y) = (*x as f64, *y as f64);
         dot[0] += x * y;
         na[0] += x * x;
-        nb[0] += y * y;
     }
     let sum = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
-    let (dot, na, nb) = (sum(dot), sum(na), sum(nb));
+    (sum(dot), sum(na))
+}
+
+/// [`dot_and_norm`] against two vectors at once: (a.b, a.c, a.a), each the same to the bit as
+/// from its own call.
+pub fn dots_and_norm(a: &[f32], b: &[f32], c: &[f32]) -> (f64, f64, f64) {
+    let (mut db, mut dc, mut na) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+    let n = a.len().min(b.len()).min(c.len());
+    let (ca, cb, cc) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4), c[..n].chunks_exact(4));
+    let (ra, rb, rc) = (ca.remainder(), cb.remainder(), cc.remainder());
+    for ((x, y), z) in ca.zip(cb).zip(cc) {
+        for k in 0..4 {
+            let (x, y, z) = (x[k] as f64, y[k] as f64, z[k] as f64);
+            db[k] += x * y;
+            dc[k] += x * z;
+            na[k] += x * x;
+        }
+    }
+    for ((x, y), z) in ra.iter().zip(rb).zip(rc) {
+        let (x, y, z) = (*x as f64, *y as f64, *z as f64);
+        db[0] += x * y;
+        dc[0] += x * z;
+        na[0] += x * x;
+    }
+    let sum = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
+    (sum(db), sum(dc), sum(na))
+}
+
+/// [`cosine`] from a.b and both squared norms ([`dot_and_norm`]).
+pub fn cosine_from(dot: f64, na: f64, nb: f64) -> f64 {
     match (na > 0.0, nb > 0.0) {
         (false, false) => 1.0,
         (true, true) => (dot / (na.sqrt() * nb.sqrt())).clamp(0.0, 1.0),
@@ -541,6 +575,20 @@ pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn cosine_from_kept_sums_is_the_same_to_the_bit() {
+        let mut r = crate::rng::Stream::keyed(9, 0, 0, 0);
+        for len in [0usize, 1, 3, 4, 7, 288] {
+            let v = |r: &mut crate::rng::Stream| (0..len).map(|_| r.uniform() as f32).collect::<Vec<f32>>();
+            let (a, b, c) = (v(&mut r), v(&mut r), v(&mut r));
+            let (ab, ac, na) = dots_and_norm(&a, &b, &c);
+            let (nb, nc) = (dot_and_norm(&b, &b).1, dot_and_norm(&c, &c).1);
+            assert_eq!(cosine_from(ab, na, nb).to_bits(), cosine(&a, &b).to_bits(), "{len}");
+            assert_eq!(cosine_from(ac, na, nc).to_bits(), cosine(&a, &c).to_bits(), "{len}");
+            assert_eq!((ab, na), dot_and_norm(&a, &b));
+        }
+    }
     use super::*;
 
     /// Sizes from another process may be anything: a view over a small buffer whose header

@@ -1,6 +1,6 @@
 //! Particle swarm optimisation of a target's particles (Alg. 1) and post-PSO resampling.
 
-use crate::appearance::{cosine, hog_patch, patch_step, HogLayout, ImageView, Patch};
+use crate::appearance::{cosine_from, dot_and_norm, dots_and_norm, hog_patch, patch_step, HogLayout, ImageView, Patch};
 use crate::fitness::{self, Neighbour};
 use crate::geometry::{Bbox, State};
 use crate::motion::axis_scale;
@@ -67,6 +67,8 @@ struct Particle {
     prev_x: State,
     /// Box diagonal at `prev_x`.
     prev_diag: f64,
+    /// Squared norm of the HoG vector at `prev_x` (kept from its cosine with the template).
+    prev_norm: f64,
     pbest: State,
     pbest_f: f64,
     pbest_terms: FitnessTerms,
@@ -100,12 +102,18 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
         vel: State::zeros(),
         prev_x: *s,
         prev_diag: 0.0,
+        prev_norm: 0.0,
         pbest: *s,
         pbest_f: f64::NEG_INFINITY,
         pbest_terms: FitnessTerms::default(),
     }));
     let mut feats: Vec<[Vec<f32>; 2]> =
         if appearance.is_some() { (0..n).map(|_| [Vec::new(), Vec::new()]).collect() } else { Vec::new() };
+    // The template's squared norm, over the part a HoG vector of this layout pairs with.
+    let t_norm = appearance.map_or(0.0, |(_, t)| {
+        let t = &t[..t.len().min(ctx.layout.len())];
+        dot_and_norm(t, t).1
+    });
     let mut g = 0usize;
     let step_max = axis_scale(&ref_box) * p.pso.step_max;
     let ref_diag = ref_box.diagonal();
@@ -137,9 +145,20 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
         q.prev_diag = diag;
         let (fs_h, fs_p) = match (appearance, patch.as_mut(), feat) {
             (Some((_, t)), Some(patch), Some([feat, prev_feat])) => {
+                // The template's and the previous vector's squared norms are kept, so each
+                // cosine costs one product sum (the same values as `cosine`).
                 hog_patch(patch, &b, &ctx.layout, feat);
-                let fs_p = if first { 1.0 } else { cosine(feat, prev_feat) };
-                (cosine(feat, t), fs_p)
+                let (fs_h, fs_p) = if first {
+                    let (dot, na) = dot_and_norm(feat, t);
+                    q.prev_norm = na;
+                    (cosine_from(dot, na, t_norm), 1.0)
+                } else {
+                    let (dot_t, dot_p, na) = dots_and_norm(feat, t, prev_feat);
+                    let fs_p = cosine_from(dot_p, na, q.prev_norm);
+                    q.prev_norm = na;
+                    (cosine_from(dot_t, na, t_norm), fs_p)
+                };
+                (fs_h, fs_p)
             }
             _ => (0.0, 0.0),
         };
