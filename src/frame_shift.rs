@@ -83,10 +83,14 @@ impl Picture {
         let mut px = Vec::with_capacity(w * h);
         let norm = 1.0 / (rows * step * bpp) as f32;
         for j in 0..h {
-            column.fill(0);
             for r in (0..step).step_by(row_step) {
                 let row = &img.row((j * step + r).min(img.height() - 1))[..span];
-                column.iter_mut().zip(row).for_each(|(c, &b)| *c += b as u16);
+                if r == 0 {
+                    // The block's first row starts the sums (no pass to zero them first).
+                    column.iter_mut().zip(row).for_each(|(c, &b)| *c = b as u16);
+                } else {
+                    column.iter_mut().zip(row).for_each(|(c, &b)| *c += b as u16);
+                }
             }
             px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
         }
