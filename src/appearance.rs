@@ -271,15 +271,20 @@ fn accumulate(
     }
     for (r, (mag, pos)) in mag[..n].chunks(cols.max(1)).zip(pos[..n].chunks(cols.max(1))).enumerate() {
         let row = (first_row + r) / layout.samples * layout.cells_x;
-        for (k, (&m, &p)) in mag.iter().zip(pos).enumerate() {
-            // Through i32: the same whole part (p is finite and small), one instruction.
-            let t = (p as i32 as usize).min(bins);
-            let frac = p - t as f32;
-            let lo = if t == 0 { bins - 1 } else { t - 1 };
-            let hi = if t >= bins { 0 } else { t };
-            let base = (row + k / layout.samples) * bins;
-            out[base + lo] += m * (1.0 - frac);
-            out[base + hi] += m * frac;
+        // A cell's samples side by side: the cell from the chunk, not a division a sample.
+        let per_cell = layout.samples.max(1);
+        for (c, (mag, pos)) in mag.chunks(per_cell).zip(pos.chunks(per_cell)).enumerate() {
+            let base = (row + c) * bins;
+            let cell = &mut out[base..base + bins];
+            for (&m, &p) in mag.iter().zip(pos) {
+                // Through i32: the same whole part (p is finite and small), one instruction.
+                let t = (p as i32 as usize).min(bins);
+                let frac = p - t as f32;
+                let lo = if t == 0 { bins - 1 } else { t - 1 };
+                let hi = if t >= bins { 0 } else { t };
+                cell[lo] += m * (1.0 - frac);
+                cell[hi] += m * frac;
+            }
         }
     }
 }
