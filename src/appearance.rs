@@ -520,32 +520,15 @@ pub fn cosine(a: &[f32], b: &[f32]) -> f64 {
     cosine_from(dot, na, dot_and_norm(b, b).1)
 }
 
-/// The sums of [`cosine`]: a.b and a.a, in four partial sums each (so the additions do not
-/// wait on each other) added up the same way every time, so a vector's squared norm comes
-/// out the same to the bit whichever vector it is paired with and can be kept.
+/// The sums of [`cosine`]: a.b and a.a ([`dots_and_norm`] with one other vector).
 pub fn dot_and_norm(a: &[f32], b: &[f32]) -> (f64, f64) {
-    let (mut dot, mut na) = ([0.0f64; 4], [0.0f64; 4]);
-    let n = a.len().min(b.len());
-    let (ca, cb) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            let (x, y) = (x[k] as f64, y[k] as f64);
-            dot[k] += x * y;
-            na[k] += x * x;
-        }
-    }
-    for (x, y) in ra.iter().zip(rb) {
-        let (x, y) = (*x as f64, *y as f64);
-        dot[0] += x * y;
-        na[0] += x * x;
-    }
-    let sum = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
-    (sum(dot), sum(na))
+    let (ab, _, aa) = dots_and_norm(a, b, b);
+    (ab, aa)
 }
 
-/// [`dot_and_norm`] against two vectors at once: (a.b, a.c, a.a), each the same to the bit as
-/// from its own call.
+/// (a.b, a.c, a.a), each in four partial sums (so the additions do not wait on each other)
+/// added up the same way every time: a vector's squared norm comes out the same to the bit
+/// whichever vectors it is paired with, so a caller can keep it.
 pub fn dots_and_norm(a: &[f32], b: &[f32], c: &[f32]) -> (f64, f64, f64) {
     let (mut db, mut dc, mut na) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
     let n = a.len().min(b.len()).min(c.len());
@@ -580,6 +563,28 @@ pub fn cosine_from(dot: f64, na: f64, nb: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    /// The cosine as it was first written (three sums in four lanes each), for the kept-norm
+    /// forms to match to the bit.
+    fn reference_cosine(a: &[f32], b: &[f32]) -> f64 {
+        let (mut dot, mut na, mut nb) = ([0.0f64; 4], [0.0f64; 4], [0.0f64; 4]);
+        let n = a.len().min(b.len());
+        for k in 0..n {
+            let lane = if k < n / 4 * 4 { k % 4 } else { 0 };
+            let (x, y) = (a[k] as f64, b[k] as f64);
+            dot[lane] += x * y;
+            na[lane] += x * x;
+            nb[lane] += y * y;
+        }
+        let sum = |v: [f64; 4]| (v[0] + v[1]) + (v[2] + v[3]);
+        let (dot, na, nb) = (sum(dot), sum(na), sum(nb));
+        match (na > 0.0, nb > 0.0) {
+            (false, false) => 1.0,
+            (true, true) => (dot / (na.sqrt() * nb.sqrt())).clamp(0.0, 1.0),
+            _ => 0.0,
+        }
+    }
 
     #[test]
     fn cosine_from_kept_sums_is_the_same_to_the_bit() {
@@ -589,12 +594,11 @@ mod tests {
             let (a, b, c) = (v(&mut r), v(&mut r), v(&mut r));
             let (ab, ac, na) = dots_and_norm(&a, &b, &c);
             let (nb, nc) = (dot_and_norm(&b, &b).1, dot_and_norm(&c, &c).1);
-            assert_eq!(cosine_from(ab, na, nb).to_bits(), cosine(&a, &b).to_bits(), "{len}");
-            assert_eq!(cosine_from(ac, na, nc).to_bits(), cosine(&a, &c).to_bits(), "{len}");
-            assert_eq!((ab, na), dot_and_norm(&a, &b));
+            assert_eq!(cosine(&a, &b).to_bits(), reference_cosine(&a, &b).to_bits(), "{len}");
+            assert_eq!(cosine_from(ab, na, nb).to_bits(), reference_cosine(&a, &b).to_bits(), "{len}");
+            assert_eq!(cosine_from(ac, na, nc).to_bits(), reference_cosine(&a, &c).to_bits(), "{len}");
         }
     }
-    use super::*;
 
     /// Sizes from another process may be anything: a view over a small buffer whose header
     /// claims a huge image is refused, never built on a product that wrapped.

@@ -148,7 +148,7 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
                 // The template's and the previous vector's squared norms are kept, so each
                 // cosine costs one product sum (the same values as `cosine`).
                 hog_patch(patch, &b, &ctx.layout, feat);
-                let (fs_h, fs_p) = if first {
+                if first {
                     let (dot, na) = dot_and_norm(feat, t);
                     q.prev_norm = na;
                     (cosine_from(dot, na, t_norm), 1.0)
@@ -157,8 +157,7 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
                     let fs_p = cosine_from(dot_p, na, q.prev_norm);
                     q.prev_norm = na;
                     (cosine_from(dot_t, na, t_norm), fs_p)
-                };
-                (fs_h, fs_p)
+                }
             }
             _ => (0.0, 0.0),
         };
