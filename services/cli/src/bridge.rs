@@ -3,7 +3,8 @@
 //! stack with TLS stays out of the tracker's address space, and a stalled network or a
 //! crashed bridge can slow or stop nothing but the bridge. On the iceoryx2 side it is one
 //! more subscriber (safe overflow: the daemon never waits for it); on the Zenoh side every
-//! put may be dropped under congestion rather than block, so its memory stays bounded.
+//! put may by default be dropped under congestion rather than block, so its memory stays
+//! bounded (`--congestion block` for a remote archive that must have every list).
 
 use anyhow::Result;
 use gentrack_wire as wire;
@@ -62,6 +63,19 @@ pub struct BridgeArgs {
     /// iceoryx2 global prefix (default: $GENTRACK_IOX_PREFIX or gentrack_).
     #[arg(long)]
     iox_prefix: Option<String>,
+    /// What a put does when the network cannot take it: `drop` the list (live consumers: a
+    /// late list is of no use and the bridge's memory stays bounded), or `block` until it can
+    /// (a remote archive that must have every list; the daemon still never waits, since the
+    /// bridge's subscriber overflows safely and counts what it missed).
+    #[arg(long, value_enum, default_value_t = Congestion::Drop)]
+    congestion: Congestion,
+}
+
+/// The bridge's Zenoh congestion control (`--congestion`).
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq, Debug)]
+enum Congestion {
+    Drop,
+    Block,
 }
 
 /// One camera's way out.
@@ -89,13 +103,18 @@ pub fn bridge(a: BridgeArgs) -> Result<()> {
     let svcs = a.cameras.iter().map(|c| Ok(wire::Services::open(&node, c)?)).collect::<Result<Vec<_>>>()?;
     let (session, site) = a.zenoh.open()?;
     let epoch = wire::realtime_ns();
+    let congestion = match a.congestion {
+        Congestion::Drop => CongestionControl::Drop,
+        Congestion::Block => CongestionControl::Block,
+    };
     let publisher = |camera: &str, topic: &str| -> Result<zenoh::pubsub::Publisher<'static>> {
         let k = zenoh_link::key(&site, camera, topic);
         session
             .declare_publisher(k.clone())
-            // A slow or absent network drops lists instead of holding them: a late track
-            // list is of no use, and the bridge's memory must not grow with the backlog.
-            .congestion_control(CongestionControl::Drop)
+            // By default a slow or absent network drops lists instead of holding them: a
+            // late track list is of no use, and the bridge's memory must not grow with the
+            // backlog.
+            .congestion_control(congestion)
             .priority(Priority::InteractiveHigh)
             .express(true)
             .wait()

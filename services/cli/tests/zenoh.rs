@@ -78,8 +78,12 @@ fn daemon(p: &str, camera: &str) -> Talking {
 }
 
 fn bridge(p: &str, camera: &str, ep: &str) -> Talking {
+    bridge_with(p, camera, ep, &[])
+}
+
+fn bridge_with(p: &str, camera: &str, ep: &str, extra: &[&str]) -> Talking {
     let mut c = bin();
-    c.args(["bridge", "--camera", camera, "--site", "farm", "--zenoh-listen", ep, "--iox-prefix", p]);
+    c.args(["bridge", "--camera", camera, "--site", "farm", "--zenoh-listen", ep, "--iox-prefix", p]).args(extra);
     Talking::spawn(c, "bridge")
 }
 
@@ -161,7 +165,9 @@ fn a_remote_tap_receives_every_list_as_the_local_tap_does() {
     sim_crowd(&d, n, 3);
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let daemon = daemon(&p, "cam0");
-    let bridge = bridge(&p, "cam0", &ep);
+    // Every list must arrive, on a two-core box with eight processes beside the bridge: the
+    // bridge waits for the network instead of dropping (the default drops under congestion).
+    let bridge = bridge_with(&p, "cam0", &ep, &["--congestion", "block"]);
     bridge.expect("gentrack bridge: cam0 to zenoh keys gentrack/farm/<camera>");
     let n_s = n.to_string();
     let lat_path = d.join("remote.json");
