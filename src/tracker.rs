@@ -246,7 +246,7 @@ impl Tracker {
         let tracks = &self.tracks;
         // Every track's neighbours in one list, track by track (`starts`), made once.
         let (starts, flat) = if p.variant == Variant::Super {
-            let (starts, list) = neighbour_lists(&predicted, 1.0);
+            let (starts, list) = neighbour_lists(&predicted, 1.0, fan);
             (starts, list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect())
         } else {
             (vec![0; tracks.len() + 1], Vec::new())
@@ -335,7 +335,7 @@ impl Tracker {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
         let p = &self.params;
-        let mut assoc = associate(&self.tracks, &plans, &predicted, &dets, p);
+        let mut assoc = associate(&self.tracks, &plans, &predicted, &dets, p, fan);
         if let (Some(img), true) = (image.as_ref(), p.variant != Variant::Simple) {
             reidentify(&self.tracks, &plans, &predicted, &dets, img, &mut assoc, p);
         }
@@ -519,8 +519,15 @@ fn warp_all(tracks: &mut [Track], predicted: &mut [State], plans: &mut [Plan], w
 }
 
 /// The target-oriented cost matrix with its gate (eqs. 21, 30), then the Hungarian assignment.
-fn associate(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Association {
-    let pairs = candidate_pairs(tracks, plans, predicted, dets, p);
+fn associate<E: Fanout>(
+    tracks: &[Track],
+    plans: &[Plan],
+    predicted: &[State],
+    dets: &[Detection],
+    p: &Params,
+    fan: &E,
+) -> Association {
+    let pairs = candidate_pairs(tracks, plans, predicted, dets, p, fan);
     let matches = assign(&vec![UNMATCHED_COST; tracks.len()], dets.len(), &pairs);
     let mut det_used = vec![false; dets.len()];
     let mut matched = vec![None; tracks.len()];
@@ -761,53 +768,57 @@ fn filter_detections(dets: &[Detection]) -> (Vec<Detection>, usize) {
     (out, rejected)
 }
 
+/// Tracks per job when a per-track loop of the step is fanned out: a frame of many targets
+/// makes a few buffers, not one per track, and a small scene runs as one job.
+const CHUNK: usize = 64;
+
+/// Runs `f` for every track index in `0..n`, in jobs of [`CHUNK`] tracks through `fan`; each
+/// job's output comes back in order.
+fn per_track_chunks<E: Fanout, R: Send>(fan: &E, n: usize, f: impl Fn(std::ops::Range<usize>) -> R + Sync) -> Vec<R> {
+    fan.map(n.div_ceil(CHUNK), |c| f(c * CHUNK..((c + 1) * CHUNK).min(n)))
+}
+
 /// For each track, the other tracks whose predicted centre lies within `scale` times its
 /// diagonal (the adaptive range epsilon_nei of eq. 29), in ascending order, all in one list:
-/// track `i`'s are `list[starts[i]..starts[i + 1]]`. A sweep over centres sorted by u.
-fn neighbour_lists(predicted: &[State], scale: f64) -> (Vec<usize>, Vec<usize>) {
+/// track `i`'s are `list[starts[i]..starts[i + 1]]`. Each track looks only at the centres
+/// within its range in u (sorted once), and the tracks are shared out through `fan`.
+fn neighbour_lists<E: Fanout>(predicted: &[State], scale: f64, fan: &E) -> (Vec<usize>, Vec<usize>) {
     let n = predicted.len();
     let order = order_by(predicted.iter().map(|s| s[0]));
-    let radius: Vec<f64> = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).collect();
-    let max_r = radius.iter().copied().fold(0.0, f64::max);
-    // (track, neighbour) pairs as found, then placed track by track.
-    let mut found = Vec::with_capacity(8 * n);
-    let mut starts = vec![0usize; n + 1];
-    for (k, &i) in order.iter().enumerate() {
-        let r = radius[i];
-        let (ui, vi) = (predicted[i][0], predicted[i][1]);
-        for &j in order[k + 1..].iter() {
-            let du = predicted[j][0] - ui;
-            if du > max_r {
-                break;
+    // Centres in that order, side by side, so the scan reads memory in sequence.
+    let centres: Vec<(f64, f64)> = order.iter().map(|&k| (predicted[k][0], predicted[k][1])).collect();
+    let parts = per_track_chunks(fan, n, |tracks| {
+        let mut counts = Vec::with_capacity(tracks.len());
+        let mut list = Vec::with_capacity(8 * tracks.len());
+        for i in tracks {
+            let r = Bbox::from_state(&predicted[i]).diagonal() * scale;
+            let (ui, vi) = (predicted[i][0], predicted[i][1]);
+            let start = list.len();
+            // The distance is at least |du| and at least |dv|, so beyond r in either is out.
+            let lo = centres.partition_point(|c| c.0 < ui - r);
+            for (&(u, v), &j) in centres[lo..].iter().zip(&order[lo..]) {
+                let du = u - ui;
+                if du > r {
+                    break;
+                }
+                let dv = v - vi;
+                if j != i && dv.abs() <= r && (du * du + dv.powi(2)).sqrt() < r {
+                    list.push(j);
+                }
             }
-            let dv = predicted[j][1] - vi;
-            // Farther apart in v alone than any range: neither is the other's neighbour.
-            if dv.abs() > max_r {
-                continue;
-            }
-            let rj = radius[j];
-            let d = (du * du + dv.powi(2)).sqrt();
-            if d < r {
-                found.push((i, j));
-                starts[i + 1] += 1;
-            }
-            if d < rj {
-                found.push((j, i));
-                starts[j + 1] += 1;
-            }
+            list[start..].sort_unstable();
+            counts.push(list.len() - start);
         }
-    }
-    for i in 0..n {
-        starts[i + 1] += starts[i];
-    }
-    let mut list = vec![0usize; found.len()];
-    let mut next = starts.clone();
-    for &(i, j) in &found {
-        list[next[i]] = j;
-        next[i] += 1;
-    }
-    for i in 0..n {
-        list[starts[i]..starts[i + 1]].sort_unstable();
+        (counts, list)
+    });
+    let mut starts = Vec::with_capacity(n + 1);
+    starts.push(0);
+    let mut list = Vec::with_capacity(parts.iter().map(|(_, l)| l.len()).sum());
+    for (counts, part) in parts {
+        for c in counts {
+            starts.push(starts[starts.len() - 1] + c);
+        }
+        list.extend(part);
     }
     (starts, list)
 }
@@ -833,51 +844,68 @@ fn pair_cost(motion: f64, d: &Detection, t: &Track, p: &Params) -> f64 {
     p.cost.lambda_p * motion + p.cost.lambda_d * (1.0 - d.score) + p.cost.lambda_h * t.pen
 }
 
-/// Admissible pairs with their eq. 21 cost. Detections are swept by centre u so each track only
-/// looks at detections that could overlap or lie within the distance bound.
-fn candidate_pairs(tracks: &[Track], plans: &[Plan], predicted: &[State], dets: &[Detection], p: &Params) -> Vec<Pair> {
+/// Admissible pairs with their eq. 21 cost, track by track. Detections are swept by centre u
+/// so each track only looks at detections that could overlap or lie within the distance
+/// bound; the tracks are shared out through `fan`.
+fn candidate_pairs<E: Fanout>(
+    tracks: &[Track],
+    plans: &[Plan],
+    predicted: &[State],
+    dets: &[Detection],
+    p: &Params,
+    fan: &E,
+) -> Vec<Pair> {
     let order = order_by(dets.iter().map(|d| d.bbox.u));
     let us: Vec<f64> = order.iter().map(|&k| dets[k].bbox.u).collect();
     let max_det_diag = dets.iter().map(|d| d.bbox.diagonal()).fold(0.0, f64::max);
     let max_det_w = dets.iter().map(|d| d.bbox.w).fold(0.0, f64::max);
     let max_det_h = dets.iter().map(|d| d.bbox.h).fold(0.0, f64::max);
-    let mut pairs = Vec::with_capacity(4 * tracks.len());
-    let mut diagonals = Vec::with_capacity(p.pso.particles);
-    for (i, t) in tracks.iter().enumerate() {
-        let pb = Bbox::from_state(&predicted[i]);
-        let gate = t.gate(p);
-        // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
-        // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
-        let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
-        diagonals.clear();
-        for s in &plans[i].particles {
-            let b = Bbox::from_state(s);
-            su = su.max((b.u - pb.u).abs());
-            sv = sv.max((b.v - pb.v).abs());
-            mw = mw.max(b.w);
-            mh = mh.max(b.h);
-            let d = b.diagonal();
-            md = md.max(d);
-            diagonals.push(d);
-        }
-        let far = gate * (md + max_det_diag);
-        let reach_u = su + ((mw + max_det_w) / 2.0).max(far);
-        let reach_v = sv + ((mh + max_det_h) / 2.0).max(far);
-        let lo = us.partition_point(|&u| u < pb.u - reach_u);
-        for &dk in &order[lo..] {
-            let d = &dets[dk];
-            if d.bbox.u > pb.u + reach_u {
-                break;
+    let parts = per_track_chunks(fan, tracks.len(), |range| {
+        let mut pairs = Vec::with_capacity(4 * range.len());
+        let mut diagonals = Vec::with_capacity(p.pso.particles);
+        for i in range {
+            let t = &tracks[i];
+            let pb = Bbox::from_state(&predicted[i]);
+            let gate = t.gate(p);
+            // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
+            // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
+            let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
+            diagonals.clear();
+            for s in &plans[i].particles {
+                let b = Bbox::from_state(s);
+                su = su.max((b.u - pb.u).abs());
+                sv = sv.max((b.v - pb.v).abs());
+                mw = mw.max(b.w);
+                mh = mh.max(b.h);
+                let d = b.diagonal();
+                md = md.max(d);
+                diagonals.push(d);
             }
-            if (d.bbox.v - pb.v).abs() > reach_v {
-                continue;
+            let far = gate * (md + max_det_diag);
+            let reach_u = su + ((mw + max_det_w) / 2.0).max(far);
+            let reach_v = sv + ((mh + max_det_h) / 2.0).max(far);
+            let lo = us.partition_point(|&u| u < pb.u - reach_u);
+            for &dk in &order[lo..] {
+                let d = &dets[dk];
+                if d.bbox.u > pb.u + reach_u {
+                    break;
+                }
+                if (d.bbox.v - pb.v).abs() > reach_v {
+                    continue;
+                }
+                let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
+                    continue;
+                };
+                pairs.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm });
             }
-            let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
-                continue;
-            };
-            pairs.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm });
         }
+        pairs
+    });
+    if parts.len() == 1 {
+        return parts.into_iter().next().unwrap_or_default();
     }
+    let mut pairs = Vec::with_capacity(parts.iter().map(Vec::len).sum());
+    parts.into_iter().for_each(|part| pairs.extend(part));
     pairs
 }
 
@@ -959,13 +987,15 @@ mod tests {
     fn neighbour_lists_match_a_scan_of_every_pair() {
         // Boxes of many sizes, some on the same spot, some far apart in v only.
         let mut r = Stream::keyed(5, 0, 0, 0);
-        let predicted: Vec<State> = (0..60)
+        // More tracks than one job takes, so the lists are put together from several.
+        let predicted: Vec<State> = (0..3 * CHUNK + 5)
             .map(|k| {
                 let (u, v) = if k % 7 == 0 { (50.0, 50.0) } else { (r.uniform() * 400.0, r.uniform() * 3000.0) };
                 State::new(u, v, 5.0 + r.uniform() * 60.0, 10.0 + r.uniform() * 120.0)
             })
             .collect();
-        let (starts, list) = neighbour_lists(&predicted, 1.0);
+        let (starts, list) = neighbour_lists(&predicted, 1.0, &Sequential);
+        assert_eq!((starts.clone(), list.clone()), neighbour_lists(&predicted, 1.0, &Threads(2)));
         assert_eq!(starts.len(), predicted.len() + 1);
         for (i, a) in predicted.iter().enumerate() {
             let r = Bbox::from_state(a).diagonal();

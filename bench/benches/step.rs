@@ -5,7 +5,9 @@
 //! - `sim_crowd/<variant>`: the synthetic crowd scene (always available).
 //! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG (and
 //!   `super_no_frame_shift`, the same without the camera's shift read from the frames).
-//! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500, 1000.
+//! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500, 1000, on one thread
+//!   (`super`) and with two workers from a pool made once (`super_pool2`, the daemon's
+//!   `threads = 2`).
 //!
 //! `mot17_04`, `sim_crowd` and `targets` also time `bytetrack_trackforge`, the Rust ByteTrack of
 //! the `trackforge` crate (the fastest native peer) with the thresholds `../shared/tools` scores it
@@ -17,17 +19,23 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gentrack::mot::parse_detections;
 use gentrack::sim::{generate, render_frames, Scene};
-use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Pool, Threads, Tracker, Variant};
+use gentrack::{Bbox, Detection, Fanout, FrameInput, ImageView, Params, PixelFormat, Pool, Threads, Tracker, Variant};
 use std::hint::black_box;
 use std::time::Duration;
 
 const VARIANTS: [Variant; 3] = [Variant::Simple, Variant::Strengthen, Variant::Super];
 
 fn replay(frames: &[Vec<Detection>], variant: Variant, size: Option<(f64, f64)>) -> usize {
+    replay_with(frames, variant, size, &gentrack::Sequential)
+}
+
+/// [`replay`] with the per-target sampling and PSO fanned out through `fan`.
+fn replay_with<E: Fanout>(frames: &[Vec<Detection>], variant: Variant, size: Option<(f64, f64)>, fan: &E) -> usize {
     let mut t = Tracker::new(Params::for_variant(variant), 0).unwrap();
     let mut n = 0;
     for (k, d) in frames.iter().enumerate() {
-        n += t.step(&FrameInput { frame: k as u64 + 1, detections: d, image: None, image_size: size }).tracks.len();
+        let input = FrameInput { frame: k as u64 + 1, detections: d, image: None, image_size: size };
+        n += t.step_with(&input, fan).tracks.len();
     }
     n
 }
@@ -164,12 +172,17 @@ fn grid(n: usize, frames: usize) -> Vec<Vec<Detection>> {
 fn targets(c: &mut Criterion) {
     let mut g = c.benchmark_group("targets");
     g.sample_size(10);
+    let pool = Pool::new(2).unwrap();
     for n in [10usize, 100, 500, 1000] {
         let frames = grid(n, 30);
         assert!(replay(&frames[..5], Variant::Super, None) >= n * 3);
         g.throughput(Throughput::Elements(frames.len() as u64));
         g.bench_with_input(BenchmarkId::new("super", n), &frames, |b, fr| {
             b.iter(|| black_box(replay(fr, Variant::Super, None)))
+        });
+        assert_eq!(replay_with(&frames, Variant::Super, None, &pool), replay(&frames, Variant::Super, None));
+        g.bench_with_input(BenchmarkId::new("super_pool2", n), &frames, |b, fr| {
+            b.iter(|| black_box(replay_with(fr, Variant::Super, None, &pool)))
         });
         let peer = peer_frames(&frames);
         assert!(replay_peer(&peer) >= n * 20, "the peer lost the grid");
