@@ -335,7 +335,8 @@ impl Tracker {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
         let p = &self.params;
-        let mut assoc = associate(&self.tracks, &plans, &predicted, &dets, p, fan);
+        let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, p, fan);
+        let mut assoc = associate(self.tracks.len(), dets.len(), &pairs);
         if let (Some(img), true) = (image.as_ref(), p.variant != Variant::Simple) {
             reidentify(&self.tracks, &plans, &predicted, &dets, img, &mut assoc, p);
         }
@@ -518,26 +519,19 @@ fn warp_all(tracks: &mut [Track], predicted: &mut [State], plans: &mut [Plan], w
     }
 }
 
-/// The target-oriented cost matrix with its gate (eqs. 21, 30), then the Hungarian assignment.
-fn associate<E: Fanout>(
-    tracks: &[Track],
-    plans: &[Plan],
-    predicted: &[State],
-    dets: &[Detection],
-    p: &Params,
-    fan: &E,
-) -> Association {
-    let pairs = candidate_pairs(tracks, plans, predicted, dets, p, fan);
-    let matches = assign(&vec![UNMATCHED_COST; tracks.len()], dets.len(), &pairs);
-    let mut det_used = vec![false; dets.len()];
-    let mut matched = vec![None; tracks.len()];
+/// The Hungarian assignment over the target-oriented cost matrix of eqs. 21 and 30, given as
+/// the admissible `pairs` of [`candidate_pairs`].
+fn associate(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Association {
+    let matches = assign(&vec![UNMATCHED_COST; n_tracks], n_dets, pairs);
+    let mut det_used = vec![false; n_dets];
+    let mut matched = vec![None; n_tracks];
     // Pairs come track by track (`candidate_pairs`), so a track's pairs are found by halving.
     for &(ti, di) in &matches {
         let first = pairs.partition_point(|q| q.track < ti);
         matched[ti] = pairs[first..].iter().take_while(|q| q.track == ti).find(|q| q.det == di).copied();
         det_used[di] = true;
     }
-    Association { matched, det_used, hogs: vec![None; dets.len()] }
+    Association { matched, det_used, hogs: vec![None; n_dets] }
 }
 
 /// Re-identification by appearance (Strengthen and Super, with a frame): an unmatched
