@@ -14,11 +14,17 @@ pub fn median(xs: &mut [f64]) -> f64 {
 
 /// The indices of `keys` in ascending order of key, equal keys by index: the order a stable
 /// sort of the indices by key gives. Sorting (key, index) pairs in place is quicker than a
-/// stable sort through the indices.
+/// stable sort through the indices. Keys are compared as integers in `f64::total_cmp`'s order.
 pub fn order_by(keys: impl Iterator<Item = f64>) -> Vec<usize> {
-    let mut pairs: Vec<(f64, usize)> = keys.zip(0..).collect();
-    pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut pairs: Vec<(i64, usize)> = keys.map(total_order_key).zip(0..).collect();
+    pairs.sort_unstable();
     pairs.into_iter().map(|(_, i)| i).collect()
+}
+
+/// An integer that orders as `f64::total_cmp` orders `x` (the transform that method applies).
+fn total_order_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
 
 /// An axis-aligned box stored by centre and size, the paper's object state (Section II.C.1).
@@ -112,6 +118,14 @@ impl Bbox {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn order_by_is_a_stable_sort_in_total_order() {
+        let keys = [3.5, -0.0, 0.0, -2.0, f64::NAN, 3.5, f64::NEG_INFINITY, -f64::NAN, 1e-310, -2.0, f64::INFINITY];
+        let mut want: Vec<usize> = (0..keys.len()).collect();
+        want.sort_by(|&a, &b| keys[a].total_cmp(&keys[b]));
+        assert_eq!(order_by(keys.iter().copied()), want);
+    }
 
     #[test]
     fn iou_identity_and_disjoint() {
