@@ -6,8 +6,8 @@
 //! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG (and
 //!   `super_no_frame_shift`, the same without the camera's shift read from the frames).
 //! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500, 1000, on one thread
-//!   (`super`) and with two workers from a pool made once (`super_pool2`, the daemon's
-//!   `threads = 2`).
+//!   (`super`) and with two workers from a pool made once (`super_pool2`, gentrackd
+//!   with `threads = 2`).
 //!
 //! `mot17_04`, `sim_crowd` and `targets` also time `bytetrack_trackforge`, the Rust ByteTrack of
 //! the `trackforge` crate (the fastest native peer) with the thresholds `../shared/tools` scores it
@@ -121,7 +121,7 @@ fn frames_1080p(c: &mut Criterion) {
     g.bench_function("super", |b| b.iter(|| black_box(run(1))));
     // Without the camera's shift read from the frames (`camera.from_frames` 0): its cost.
     g.bench_function("super_no_frame_shift", |b| b.iter(|| black_box(run_still())));
-    // Two workers for the per-target sampling and PSO (the daemon's `threads = 2`).
+    // Two workers for the per-target sampling and PSO (gentrackd with `threads = 2`).
     g.bench_function("super_threads2", |b| b.iter(|| black_box(run(2))));
     // The same two workers as a pool made once (what the daemon and `gentrack track` use).
     g.bench_function("super_pool2", |b| b.iter(|| black_box(run_pool())));
