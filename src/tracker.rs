@@ -361,21 +361,11 @@ impl Tracker {
                 .iter()
                 .enumerate()
                 .map(|(i, t)| TrackTrace {
-                    frame: input.frame,
-                    uid: t.uid,
-                    id: t.id,
-                    state: t.state,
-                    reported: false,
-                    bbox: t.bbox(),
                     predicted: Some(Bbox::from_state(&predicted[i])),
                     best: plans[i].terms.map(|f| (Bbox::from_state(&plans[i].gbest), f)),
                     matched: assoc.matched[i].map(|q| (q.det, q.cost, q.motion)),
-                    penalty: t.pen,
-                    age: t.age,
-                    hits: t.hits,
-                    misses: t.misses,
-                    recovered: t.recovered,
                     expired: expires(t),
+                    ..trace_of(input.frame, t)
                 })
                 .collect();
         }
@@ -387,9 +377,30 @@ impl Tracker {
                 self.next_uid += 1;
             }
         }
-        let warmup = self.frames_seen <= p.output.min_hits as u64;
+        let out = self.report();
+        if let Some(tr) = trace {
+            // Births, then every record with the ids and reports of this step.
+            traced.extend(self.tracks.iter().filter(|t| t.state == TrackState::New).map(|t| trace_of(input.frame, t)));
+            for r in traced.iter_mut() {
+                if let Some(t) = self.tracks.iter().find(|t| t.uid == r.uid) {
+                    r.id = t.id;
+                    r.reported = t.id.is_some_and(|id| out.iter().any(|o| o.id == id));
+                }
+                tr.track(r);
+            }
+        }
+        StepOutput { tracks: out, rejected }
+    }
+}
+
+impl Tracker {
+    /// The tracks the output policy reports after this step, ordered by id; a track gets its
+    /// id when first reported.
+    fn report(&mut self) -> Vec<TrackOutput> {
+        let policy = &self.params.output;
+        let warmup = self.frames_seen <= policy.min_hits as u64;
         let mut out = Vec::with_capacity(self.tracks.len());
-        for t in self.tracks.iter_mut().filter(|t| p.output.reports(t, warmup)) {
+        for t in self.tracks.iter_mut().filter(|t| policy.reports(t, warmup)) {
             let id = *t.id.get_or_insert_with(|| {
                 self.next_id += 1;
                 self.next_id - 1
@@ -405,34 +416,29 @@ impl Tracker {
             });
         }
         out.sort_by_key(|o| o.id);
-        if let Some(tr) = trace {
-            // Births, then every record with the ids and reports of this step.
-            traced.extend(self.tracks.iter().filter(|t| t.state == TrackState::New).map(|t| TrackTrace {
-                frame: input.frame,
-                uid: t.uid,
-                id: None,
-                state: t.state,
-                reported: false,
-                bbox: t.bbox(),
-                predicted: None,
-                best: None,
-                matched: None,
-                penalty: t.pen,
-                age: t.age,
-                hits: t.hits,
-                misses: t.misses,
-                recovered: false,
-                expired: false,
-            }));
-            for r in traced.iter_mut() {
-                if let Some(t) = self.tracks.iter().find(|t| t.uid == r.uid) {
-                    r.id = t.id;
-                    r.reported = t.id.is_some_and(|id| out.iter().any(|o| o.id == id));
-                }
-                tr.track(r);
-            }
-        }
-        StepOutput { tracks: out, rejected }
+        out
+    }
+}
+
+/// A track's trace record after the step's updates, without the association's part; the id
+/// and report are set once the step's output is known.
+fn trace_of(frame: u64, t: &Track) -> TrackTrace {
+    TrackTrace {
+        frame,
+        uid: t.uid,
+        id: t.id,
+        state: t.state,
+        reported: false,
+        bbox: t.bbox(),
+        predicted: None,
+        best: None,
+        matched: None,
+        penalty: t.pen,
+        age: t.age,
+        hits: t.hits,
+        misses: t.misses,
+        recovered: t.recovered,
+        expired: false,
     }
 }
 
