@@ -393,6 +393,28 @@ impl Tracker {
     }
 }
 
+/// A track's trace record after the step's updates, without the association's part; the id
+/// and report are set once the step's output is known.
+fn trace_of(frame: u64, t: &Track) -> TrackTrace {
+    TrackTrace {
+        frame,
+        uid: t.uid,
+        id: t.id,
+        state: t.state,
+        reported: false,
+        bbox: t.bbox(),
+        predicted: None,
+        best: None,
+        matched: None,
+        penalty: t.pen,
+        age: t.age,
+        hits: t.hits,
+        misses: t.misses,
+        recovered: t.recovered,
+        expired: false,
+    }
+}
+
 impl Tracker {
     /// The tracks the output policy reports after this step, ordered by id; a track gets its
     /// id when first reported.
@@ -418,31 +440,7 @@ impl Tracker {
         out.sort_by_key(|o| o.id);
         out
     }
-}
 
-/// A track's trace record after the step's updates, without the association's part; the id
-/// and report are set once the step's output is known.
-fn trace_of(frame: u64, t: &Track) -> TrackTrace {
-    TrackTrace {
-        frame,
-        uid: t.uid,
-        id: t.id,
-        state: t.state,
-        reported: false,
-        bbox: t.bbox(),
-        predicted: None,
-        best: None,
-        matched: None,
-        penalty: t.pen,
-        age: t.age,
-        hits: t.hits,
-        misses: t.misses,
-        recovered: t.recovered,
-        expired: false,
-    }
-}
-
-impl Tracker {
     /// The camera's motion since the last frame read from the pixels (`camera.from_frames`),
     /// when it moves some corner of the frame by [`crate::frame_shift::DEADBAND`] or more;
     /// keeps this frame's picture (`picture`, made by [`Tracker::prepare`]).
