@@ -5,7 +5,7 @@ use crate::appearance::{cosine, hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{median, order_by, Bbox, State};
-use crate::motion::{axis_scale, particles, predict};
+use crate::motion::{axis_scale, predict, sample};
 use crate::params::{ParamError, Params, Variant};
 use crate::pso::{optimise, FitnessTerms, SwarmContext};
 use crate::rng::Stream;
@@ -255,7 +255,7 @@ impl Tracker {
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
             let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
-            let init = particles(&t.x, &t.v, p, &mut rng, p.pso.particles);
+            let init: Vec<State> = (0..p.pso.particles).map(|_| sample(&t.x, &t.v, p, &mut rng).0).collect();
             if p.variant == Variant::Simple {
                 return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
             }
