@@ -101,8 +101,7 @@ pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option
     // Most targets where they were predicted (a detection that may vote within the dead band
     // of the prediction): the camera has not moved. The usual case, told from the narrow
     // window of the dead band alone; the vote below would only confirm it at many times the
-    // cost.
-    // Counted only until half are found: that decides it.
+    // cost. Counted only until half are found still: that decides it.
     let still = predicted
         .iter()
         .filter(|p| window(p, DEADBAND * p.w).iter().any(|&k| votes_for(p, &dets[k]) && within_deadband(p, &dets[k])))

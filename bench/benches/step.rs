@@ -123,7 +123,8 @@ fn frames_1080p(c: &mut Criterion) {
     g.bench_function("super_no_frame_shift", |b| b.iter(|| black_box(run_still())));
     // Two workers for the per-target sampling and PSO (gentrackd with `threads = 2`).
     g.bench_function("super_threads2", |b| b.iter(|| black_box(run(2))));
-    // The same two workers as a pool made once (what the daemon and `gentrack track` use).
+    // The same two workers as a pool made once (what gentrackd and `gentrack track` run with
+    // `threads = 2`).
     g.bench_function("super_pool2", |b| b.iter(|| black_box(run_pool())));
     // The part of the step on the daemon's latency path: the stage that needs no detections
     // (`Tracker::prepare`: sampling, PSO, the frame's picture) runs untimed before each
