@@ -230,6 +230,9 @@ pub struct Animal {
     /// When `replaced` was set.
     #[serde(skip)]
     replaced_s: f64,
+    /// The newer id that took over, while `replaced`.
+    #[serde(skip)]
+    replaced_by: Option<u64>,
     /// The match before the last one (`last_matched_s`).
     #[serde(skip)]
     prev_matched_s: f64,
@@ -309,6 +312,7 @@ impl Monitor {
         self.last_t = Some(t_s);
         let s = &self.settings;
         let mut arrived = Vec::new();
+        let mut taken_back = Vec::new();
         for o in seen {
             let new = !self.animals.contains_key(&o.id);
             let a = self.animals.entry(o.id).or_insert_with(|| Animal {
@@ -354,6 +358,9 @@ impl Monitor {
                 // picks up a false detection or a neighbour's now and then.
                 if a.replaced && a.prev_matched_s > a.replaced_s && t_s - a.prev_matched_s <= s.present_s {
                     a.replaced = false;
+                    if let Some(by) = a.replaced_by.take() {
+                        taken_back.push((o.id, by));
+                    }
                 }
                 a.matched_pos = (o.x, o.y);
                 a.matched_size = (o.w, o.h);
@@ -432,6 +439,30 @@ impl Monitor {
             if let Some(a) = near {
                 a.replaced = true;
                 a.replaced_s = t_s;
+                a.replaced_by = Some(id);
+            }
+        }
+        // An id that counts again after it was replaced took its animal back from the newer id
+        // when that one is where it is and no detection backs it now: the tracker held one
+        // animal under two ids in turn (a cow lying down changes its box at once, and a new id
+        // is born beside the old track), so only one of them counts. Both backed by detections
+        // in one list, they are two animals.
+        for (id, by) in taken_back {
+            let Some(&(x, y, w, h)) = self
+                .animals
+                .get(&id)
+                .map(|a| (a.matched_pos.0, a.matched_pos.1, a.matched_size.0, a.matched_size.1))
+                .as_ref()
+            else {
+                continue;
+            };
+            let backed_now = seen.iter().any(|o| o.id == by && o.matched);
+            if let Some(b) = self.animals.get_mut(&by).filter(|b| !backed_now && !b.replaced) {
+                if (b.matched_pos.0 - x).abs() <= w && (b.matched_pos.1 - y).abs() <= h {
+                    b.replaced = true;
+                    b.replaced_s = t_s;
+                    b.replaced_by = Some(id);
+                }
             }
         }
         let gone: Vec<u64> =
@@ -637,6 +668,31 @@ mod tests {
         assert_eq!(m.summary(2.1).animals, 1);
         m.update(2.2, &[at(1, 201.0, true), at(2, 105.0, true)]);
         assert_eq!(m.summary(2.2).animals, 2);
+    }
+
+    #[test]
+    fn two_ids_taking_turns_on_one_animal_count_once() {
+        let mut m = Monitor::new(settings()).unwrap();
+        let at = |id, x, matched| Sighting { id, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched };
+        // Id 1 follows the animal; from 1 s the detections go to a new id 2 beside it (1 is
+        // weak), from 2 s back to 1 (2 is weak), from 3 s to 2 again: one animal throughout.
+        for k in 0..=40 {
+            let t = k as f64 / 10.0;
+            let first = !(1.0..2.0).contains(&t) && t < 3.0;
+            let mut seen = vec![at(1, 100.0, first)];
+            if t >= 1.0 {
+                seen.push(at(2, 104.0, !first));
+            }
+            m.update(t, &seen);
+            // (An id counts from its second match, so the first list of a hand-over has none.)
+            if k > 0 && k != 10 {
+                assert_eq!(m.summary(t).animals, 1, "at {t} s");
+            }
+        }
+        // Backed by detections in one list, they are two animals side by side.
+        m.update(4.1, &[at(1, 100.0, true), at(2, 104.0, true)]);
+        m.update(4.2, &[at(1, 100.0, true), at(2, 104.0, true)]);
+        assert_eq!(m.summary(4.2).animals, 2);
     }
 
     #[test]
