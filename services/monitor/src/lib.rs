@@ -257,6 +257,20 @@ pub struct Animal {
     feeding_alerted: bool,
 }
 
+impl Animal {
+    /// Whether `(x, y)` lies within this animal's own box of where a detection last backed it.
+    fn holds(&self, (x, y): (f64, f64)) -> bool {
+        (self.matched_pos.0 - x).abs() <= self.matched_size.0 && (self.matched_pos.1 - y).abs() <= self.matched_size.1
+    }
+
+    /// The newer id `by` took over this animal at `t_s`: this id stops counting.
+    fn replace_by(&mut self, by: u64, t_s: f64) {
+        self.replaced = true;
+        self.replaced_s = t_s;
+        self.replaced_by = Some(by);
+    }
+}
+
 /// Something worth a line of output.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 #[serde(tag = "event", rename_all = "snake_case")]
@@ -428,18 +442,13 @@ impl Monitor {
             let near = self
                 .animals
                 .values_mut()
-                .filter(|a| a.id != id && !a.replaced && a.matches > 0)
-                .filter(|a| {
-                    (a.matched_pos.0 - x).abs() <= a.matched_size.0 && (a.matched_pos.1 - y).abs() <= a.matched_size.1
-                })
+                .filter(|a| a.id != id && !a.replaced && a.matches > 0 && a.holds((x, y)))
                 .min_by(|a, b| {
                     let d = |a: &Animal| (a.matched_pos.0 - x).powi(2) + (a.matched_pos.1 - y).powi(2);
                     d(a).total_cmp(&d(b))
                 });
             if let Some(a) = near {
-                a.replaced = true;
-                a.replaced_s = t_s;
-                a.replaced_by = Some(id);
+                a.replace_by(id, t_s);
             }
         }
         // An id that counts again after it was replaced took its animal back from the newer id
@@ -448,21 +457,13 @@ impl Monitor {
         // is born beside the old track), so only one of them counts. Both backed by detections
         // in one list, they are two animals.
         for (id, by) in taken_back {
-            let Some(&(x, y, w, h)) = self
-                .animals
-                .get(&id)
-                .map(|a| (a.matched_pos.0, a.matched_pos.1, a.matched_size.0, a.matched_size.1))
-                .as_ref()
-            else {
-                continue;
-            };
             let backed_now = seen.iter().any(|o| o.id == by && o.matched);
-            if let Some(b) = self.animals.get_mut(&by).filter(|b| !backed_now && !b.replaced) {
-                if (b.matched_pos.0 - x).abs() <= w && (b.matched_pos.1 - y).abs() <= h {
-                    b.replaced = true;
-                    b.replaced_s = t_s;
-                    b.replaced_by = Some(id);
-                }
+            let taken = match (self.animals.get(&id), self.animals.get(&by)) {
+                (Some(a), Some(b)) => !backed_now && !b.replaced && a.holds(b.matched_pos),
+                _ => false,
+            };
+            if let (true, Some(b)) = (taken, self.animals.get_mut(&by)) {
+                b.replace_by(id, t_s);
             }
         }
         let gone: Vec<u64> =
