@@ -644,10 +644,14 @@ mod tests {
         assert!((a.distance_m.unwrap() - 50.0 / 50.0).abs() < 1e-6, "{:?}", a.distance_m);
     }
 
+    /// A 20-pixel standing animal at (x, 50), backed by a detection or not.
+    fn at(id: u64, x: f64, matched: bool) -> Sighting {
+        Sighting { id, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched }
+    }
+
     #[test]
     fn only_ids_backed_by_detections_count() {
         let mut m = Monitor::new(settings()).unwrap();
-        let at = |id, x, matched| Sighting { id, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched };
         // Id 1 loses its animal at 1 s and drifts on as a weak track; id 2 takes the animal
         // over at 1.5 s where 1 was last matched; id 3 is one false detection at 1.9 s.
         for k in 0..=20 {
@@ -674,7 +678,6 @@ mod tests {
     #[test]
     fn two_ids_taking_turns_on_one_animal_count_once() {
         let mut m = Monitor::new(settings()).unwrap();
-        let at = |id, x, matched| Sighting { id, x, y: 50.0, w: 20.0, h: 20.0, class_id: 1, matched };
         // Id 1 follows the animal; from 1 s the detections go to a new id 2 beside it (1 is
         // weak), from 2 s back to 1 (2 is weak), from 3 s to 2 again: one animal throughout.
         for k in 0..=40 {
