@@ -5,6 +5,8 @@
 //! - `sim_crowd/<variant>`: the synthetic crowd scene (always available).
 //! - `frames_1080p/super`: the synthetic crowd with rendered 1920x1080 frames and HoG (and
 //!   `super_no_frame_shift`, the same without the camera's shift read from the frames).
+//! - `frame_shift/{picture,motion}`: the two halves of the camera's shift read from a 1080p
+//!   frame: reducing the frame to its small grey picture, and the search and fit between two.
 //! - `targets/<n>`: Super on a grid of n walking targets, n = 10, 100, 500, 1000, on one thread
 //!   (`super`) and with two workers from a pool made once (`super_pool2`, gentrackd
 //!   with `threads = 2`).
@@ -151,6 +153,24 @@ fn frames_1080p(c: &mut Criterion) {
     g.finish();
 }
 
+fn frame_shift(c: &mut Criterion) {
+    use gentrack::frame_shift::{motion, Picture, Thumb};
+    let seq = generate(Scene::Crowd, 30, 2);
+    let imgs = render_frames(&seq, seq.frames.len());
+    let view = |k: usize| ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap();
+    let boxes = |k: usize| seq.frames[k].detections.iter().map(|d| d.bbox).collect::<Vec<Bbox>>();
+    let thumbs: Vec<Thumb> = (0..seq.frames.len()).map(|k| Thumb::masked(Picture::new(&view(k)), &boxes(k))).collect();
+    assert!((1..thumbs.len()).filter(|&k| motion(&thumbs[k - 1], &thumbs[k]).is_some()).count() > 20);
+    let mut g = c.benchmark_group("frame_shift");
+    g.throughput(Throughput::Elements(seq.frames.len() as u64));
+    g.sample_size(20);
+    g.bench_function("picture", |b| b.iter(|| (0..imgs.len()).for_each(|k| drop(black_box(Picture::new(&view(k)))))));
+    g.bench_function("motion", |b| {
+        b.iter(|| (1..thumbs.len()).filter_map(|k| black_box(motion(&thumbs[k - 1], &thumbs[k]))).count())
+    });
+    g.finish();
+}
+
 /// n targets on a grid, walking right, every one detected every frame.
 fn grid(n: usize, frames: usize) -> Vec<Vec<Detection>> {
     let cols = (n as f64).sqrt().ceil() as usize;
@@ -194,5 +214,5 @@ fn targets(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, mot17, sim, frames_1080p, targets);
+criterion_group!(benches, mot17, sim, frames_1080p, frame_shift, targets);
 criterion_main!(benches);
