@@ -191,9 +191,8 @@ impl Level {
         (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
     }
 
-    /// Bilinear value at (x, y), `None` outside or off the background; `quads` from
-    /// [`Level::quads`].
-    fn sample(&self, quads: &[bool], x: f64, y: f64) -> Option<f32> {
+    /// Bilinear value at (x, y), `None` outside or off the background.
+    fn sample(&self, x: f64, y: f64) -> Option<f32> {
         if x < 0.0 || y < 0.0 || x > (self.w - 1) as f64 || y > (self.h - 1) as f64 {
             return None;
         }
@@ -201,28 +200,12 @@ impl Level {
         let (x1, y1) = ((x0 + 1).min(self.w - 1), (y0 + 1).min(self.h - 1));
         let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
         let at = |i: usize, j: usize| j * self.w + i;
-        if !quads[at(x0, y0)] {
+        if ![at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)].iter().all(|&k| self.background[k]) {
             return None;
         }
         let top = self.px[at(x0, y0)] * (1.0 - ax) + self.px[at(x1, y0)] * ax;
         let bottom = self.px[at(x0, y1)] * (1.0 - ax) + self.px[at(x1, y1)] * ax;
         Some(top * (1.0 - ay) + bottom * ay)
-    }
-
-    /// For each pixel (x, y), whether it and the pixels right of it, below it and below
-    /// right (each within the picture) are all background: the four a bilinear sample with
-    /// its corner there reads.
-    fn quads(&self) -> Vec<bool> {
-        let m = &self.background;
-        let mut out = Vec::with_capacity(m.len());
-        for y in 0..self.h {
-            let y1 = (y + 1).min(self.h - 1);
-            for x in 0..self.w {
-                let x1 = (x + 1).min(self.w - 1);
-                out.push(m[y * self.w + x] && m[y * self.w + x1] && m[y1 * self.w + x] && m[y1 * self.w + x1]);
-            }
-        }
-        out
     }
 
     /// The motion from this picture to `next`, from the whole-pixel shift (dx, dy): a point
@@ -238,55 +221,35 @@ impl Level {
         let (mut s, mut fx, mut fy, mut gain) = (1.0f64, dx, dy, 1.0f64);
         let mut cut = TRUNCATE as f64;
         let mut residuals = Vec::new();
-        // What `next` gives each step: its background pixels whose four neighbours are
-        // background too, with their place about c, value and gradient, in row order.
-        let m = &next.background;
-        let quads = self.quads();
-        let mut pixels = Vec::new();
-        for y in 1..next.h.saturating_sub(1) {
-            for x in 1..next.w - 1 {
-                let k = y * next.w + x;
-                if m[k] && m[k - 1] && m[k + 1] && m[k - next.w] && m[k + next.w] {
-                    pixels.push(GradientPixel {
-                        rx: x as f64 - cx,
-                        ry: y as f64 - cy,
-                        value: next.px[k] as f64,
-                        gx: 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64,
-                        gy: 0.5 * (next.px[k + next.w] - next.px[k - next.w]) as f64,
-                    });
-                }
-            }
-        }
         for _ in 0..REFINE_STEPS {
             residuals.clear();
-            // The normal equations' upper triangle, row by row (h is symmetric).
-            let mut hu = [0.0f64; 10];
+            let mut h = nalgebra::Matrix4::<f64>::zeros();
             let mut g = nalgebra::Vector4::<f64>::zeros();
-            for q in &pixels {
-                let (rx, ry) = (q.rx, q.ry);
-                let Some(p) = self.sample(&quads, cx + (rx - fx) / s, cy + (ry - fy) / s) else { continue };
-                let e = gain * p as f64 - q.value;
-                if e.abs() > cut {
-                    continue;
+            for y in 1..next.h.saturating_sub(1) {
+                for x in 1..next.w - 1 {
+                    let k = y * next.w + x;
+                    let m = &next.background;
+                    if !(m[k] && m[k - 1] && m[k + 1] && m[k - next.w] && m[k + next.w]) {
+                        continue;
+                    }
+                    let (rx, ry) = (x as f64 - cx, y as f64 - cy);
+                    let Some(p) = self.sample(cx + (rx - fx) / s, cy + (ry - fy) / s) else { continue };
+                    let e = gain * p as f64 - next.px[k] as f64;
+                    if e.abs() > cut {
+                        continue;
+                    }
+                    residuals.push(e.abs());
+                    let gx = 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64;
+                    let gy = 0.5 * (next.px[k + next.w] - next.px[k - next.w]) as f64;
+                    // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
+                    // content outwards, so the residual gain prev(..) - next(x) falls by the
+                    // gradient times the step (for the scale, times the distance from c); a
+                    // larger gain raises it by prev's value.
+                    let j = nalgebra::Vector4::new(gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s, -p as f64);
+                    g += j * e;
+                    h += j * j.transpose();
                 }
-                residuals.push(e.abs());
-                let (gx, gy) = (q.gx, q.gy);
-                // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
-                // content outwards, so the residual gain prev(..) - next(x) falls by the
-                // gradient times the step (for the scale, times the distance from c); a
-                // larger gain raises it by prev's value.
-                let j = [gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s, -p as f64];
-                for a in 0..4 {
-                    g[a] += j[a] * e;
-                }
-                let [j0, j1, j2, j3] = j;
-                let row = [j0 * j0, j0 * j1, j0 * j2, j0 * j3, j1 * j1, j1 * j2, j1 * j3, j2 * j2, j2 * j3, j3 * j3];
-                hu.iter_mut().zip(row).for_each(|(h, r)| *h += r);
             }
-            let h = nalgebra::Matrix4::from_fn(|a, b| {
-                let (a, b) = (a.min(b), a.max(b));
-                hu[a * 4 - a * (a + 1) / 2 + b]
-            });
             let step = solve4(&h, &g)?;
             // The next step counts only pixels that fit about as well as most do (within five
             // robust standard deviations, wide enough to keep a zoom's edges before its fit
@@ -358,17 +321,6 @@ pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
     // and the fit is about the picture's centre.
     let (cx, cy) = (pf.w as f64 / 2.0 + 0.5, pf.h as f64 / 2.0 + 0.5);
     Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
-}
-
-/// A pixel of the picture a camera motion is fitted to (see [`Level::refine`]).
-struct GradientPixel {
-    /// Place about the picture's centre.
-    rx: f64,
-    ry: f64,
-    value: f64,
-    /// Central differences in x and y.
-    gx: f64,
-    gy: f64,
 }
 
 /// x with h x = g, for the symmetric 4 x 4 normal equations `h`; `None` when h is near
