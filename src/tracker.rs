@@ -244,8 +244,9 @@ impl Tracker {
         let layout = HogLayout::DEFAULT;
         let predicted: Vec<State> = self.tracks.iter().map(|t| predict(&t.x, &t.v, p)).collect();
         let tracks = &self.tracks;
-        // Every track's neighbours in one list, track by track (`starts`), made once.
-        let (starts, flat) = if p.variant == Variant::Super {
+        // Every track's neighbours in one list, track by track (`starts`), made once: for the
+        // social term, and with a frame for where appearance is needed.
+        let (starts, flat) = if p.variant == Variant::Super || (image.is_some() && p.variant != Variant::Simple) {
             let (starts, list) = neighbour_lists(&predicted, 1.0, fan);
             (starts, list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect())
         } else {
@@ -264,9 +265,13 @@ impl Tracker {
             let ctx = SwarmContext {
                 reference: predicted[i],
                 previous: t.x,
-                template: t.template.as_deref(),
+                // HoG only where a target needs it: appearance tells a target from the others
+                // near it and finds it again once missed; one matched last frame with no other
+                // within its diagonal is found by motion alone (fresh sims with frames, 32 runs:
+                // HOTA level, 11 % fewer instructions on the crowd; see bench/README.md).
+                template: t.template.as_deref().filter(|_| t.misses > 0 || starts[i] < starts[i + 1]),
                 image: image.as_ref(),
-                neighbours: &flat[starts[i]..starts[i + 1]],
+                neighbours: if p.variant == Variant::Super { &flat[starts[i]..starts[i + 1]] } else { &[] },
                 eps_nei: t.bbox().diagonal(),
                 vs_max,
                 layout,
@@ -913,6 +918,28 @@ mod tests {
 
     fn det(x: f64, y: f64) -> Detection {
         Detection { bbox: Bbox::from_tlwh(x, y, 20.0, 40.0), score: 0.9, class_id: 1 }
+    }
+
+    #[test]
+    fn appearance_only_where_a_target_needs_it() {
+        // A textured frame, two targets side by side and one on its own.
+        let (w, h) = (240usize, 100usize);
+        let mut r = Stream::keyed(3, 0, 0, 0);
+        let buf: Vec<u8> = (0..w * h * 3).map(|_| r.below(256) as u8).collect();
+        let img = ImageView::new(&buf, w, h, w * 3, crate::PixelFormat::Rgb8).unwrap();
+        let all = [det(20.0, 20.0), det(35.0, 20.0), det(180.0, 20.0)];
+        let mut tr = Tracker::new(Params::default(), 1).unwrap();
+        for f in 1..=3 {
+            tr.step(&FrameInput { frame: f, detections: &all, image: Some(img), image_size: None });
+        }
+        assert!(tr.tracks.iter().all(|t| t.template.is_some() && t.misses == 0));
+        let evidence = |tr: &Tracker, f: u64| -> Vec<bool> {
+            tr.prepare(f, Some(img), &Sequential).plans.iter().map(|p| p.evidence).collect()
+        };
+        assert_eq!(evidence(&tr, 4), [true, true, false]);
+        // Once missed, the lone target's swarm looks for it by appearance too.
+        tr.step(&FrameInput { frame: 4, detections: &all[..2], image: Some(img), image_size: None });
+        assert_eq!(evidence(&tr, 5), [true, true, true]);
     }
 
     #[test]
