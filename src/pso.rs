@@ -14,7 +14,8 @@ pub struct SwarmContext<'a> {
     pub reference: State,
     /// The previous optimal state itself (for the velocity that the social term compares).
     pub previous: State,
-    /// HoG template of the target from its last match, if a frame was seen then.
+    /// HoG template of the target from its last match, if a frame was seen then; `None` also
+    /// where the tracker leaves appearance out (a lone target matched last frame).
     pub template: Option<&'a [f32]>,
     /// The current frame, if any.
     pub image: Option<&'a ImageView<'a>>,
