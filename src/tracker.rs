@@ -246,11 +246,16 @@ impl Tracker {
         let tracks = &self.tracks;
         // Every track's neighbours in one list, track by track (`starts`), made once: for the
         // social term, and with a frame for where appearance is needed.
-        let (starts, flat) = if p.variant == Variant::Super || (image.is_some() && p.variant != Variant::Simple) {
-            let (starts, list) = neighbour_lists(&predicted, 1.0, fan);
-            (starts, list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect())
+        let super_ = p.variant == Variant::Super;
+        let (starts, list) = if super_ || (image.is_some() && p.variant != Variant::Simple) {
+            neighbour_lists(&predicted, 1.0, fan)
         } else {
             (vec![0; tracks.len() + 1], Vec::new())
+        };
+        let flat: Vec<Neighbour> = if super_ {
+            list.iter().map(|&j| Neighbour { x: predicted[j], v: tracks[j].v }).collect()
+        } else {
+            Vec::new()
         };
         let seed = self.seed;
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
@@ -267,11 +272,11 @@ impl Tracker {
                 previous: t.x,
                 // HoG only where a target needs it: appearance tells a target from the others
                 // near it and finds it again once missed; one matched last frame with no other
-                // within its diagonal is found by motion alone (fresh sims with frames, 32 runs:
-                // HOTA level, 11 % fewer instructions on the crowd; see bench/README.md).
+                // within its diagonal is found by motion alone (fresh sims with frames: HOTA
+                // level, 11 % fewer instructions on the crowd; see bench/README.md).
                 template: t.template.as_deref().filter(|_| t.misses > 0 || starts[i] < starts[i + 1]),
                 image: image.as_ref(),
-                neighbours: if p.variant == Variant::Super { &flat[starts[i]..starts[i + 1]] } else { &[] },
+                neighbours: if super_ { &flat[starts[i]..starts[i + 1]] } else { &[] },
                 eps_nei: t.bbox().diagonal(),
                 vs_max,
                 layout,
