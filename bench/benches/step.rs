@@ -20,7 +20,7 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gentrack::mot::parse_detections;
-use gentrack::sim::{generate, render_frames, Scene};
+use gentrack::sim::{generate, render_frames, Scene, Sequence};
 use gentrack::{Bbox, Detection, Fanout, FrameInput, ImageView, Params, PixelFormat, Pool, Threads, Tracker, Variant};
 use std::hint::black_box;
 use std::time::Duration;
@@ -93,15 +93,25 @@ fn sim(c: &mut Criterion) {
     g.finish();
 }
 
-fn frames_1080p(c: &mut Criterion) {
+/// The 1080p groups' scene: the sim crowd, 30 frames, and its rendered RGB frames.
+fn crowd_1080p() -> (Sequence, Vec<Vec<u8>>) {
     let seq = generate(Scene::Crowd, 30, 2);
     let imgs = render_frames(&seq, seq.frames.len());
+    (seq, imgs)
+}
+
+/// A rendered frame of `seq` as the tracker reads it.
+fn rgb<'a>(seq: &Sequence, img: &'a [u8]) -> ImageView<'a> {
+    ImageView::new(img, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap()
+}
+
+fn frames_1080p(c: &mut Criterion) {
+    let (seq, imgs) = crowd_1080p();
     let run_params = |params: Params, fan: &dyn Fn(&mut Tracker, &FrameInput) -> usize| {
         let mut t = Tracker::new(params, 0).unwrap();
         let mut n = 0;
         for (k, f) in seq.frames.iter().enumerate() {
-            let image =
-                Some(ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap());
+            let image = Some(rgb(&seq, &imgs[k]));
             let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
             n += fan(&mut t, &input);
         }
@@ -137,9 +147,7 @@ fn frames_1080p(c: &mut Criterion) {
             for _ in 0..iters {
                 let mut t = Tracker::new(Params::for_variant(Variant::Super), 0).unwrap();
                 for (k, f) in seq.frames.iter().enumerate() {
-                    let image = Some(
-                        ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap(),
-                    );
+                    let image = Some(rgb(&seq, &imgs[k]));
                     let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
                     let ahead = t.prepare(input.frame, image, &gentrack::Sequential);
                     let t0 = std::time::Instant::now();
@@ -155,11 +163,10 @@ fn frames_1080p(c: &mut Criterion) {
 
 fn frame_shift(c: &mut Criterion) {
     use gentrack::frame_shift::{motion, Picture, Thumb};
-    let seq = generate(Scene::Crowd, 30, 2);
-    let imgs = render_frames(&seq, seq.frames.len());
-    let view = |k: usize| ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap();
+    let (seq, imgs) = crowd_1080p();
+    let view = |k: usize| rgb(&seq, &imgs[k]);
     let boxes = |k: usize| seq.frames[k].detections.iter().map(|d| d.bbox).collect::<Vec<Bbox>>();
-    let thumbs: Vec<Thumb> = (0..seq.frames.len()).map(|k| Thumb::masked(Picture::new(&view(k)), &boxes(k))).collect();
+    let thumbs: Vec<Thumb> = (0..seq.frames.len()).map(|k| Thumb::new(&view(k), &boxes(k))).collect();
     assert!((1..thumbs.len()).filter(|&k| motion(&thumbs[k - 1], &thumbs[k]).is_some()).count() > 20);
     let mut g = c.benchmark_group("frame_shift");
     g.throughput(Throughput::Elements(seq.frames.len() as u64));
