@@ -21,8 +21,12 @@ pub fn clamp(v: &State, max: &State) -> State {
 pub fn sample(x: &State, v: &State, p: &Params, rng: &mut Stream) -> (State, State) {
     let scale = axis_scale(&Bbox::from_state(x));
     let vmax = scale * p.motion.v_max;
-    let uv = State::from_fn(|i, _| rng.symmetric() * scale[i] * p.motion.uv_max);
-    let ux = State::from_fn(|i, _| rng.symmetric() * scale[i] * p.motion.ux_max);
+    let (mut uv, mut ux) = (State::zeros(), State::zeros());
+    for i in 0..4 {
+        let (a, b) = rng.symmetric_pair();
+        uv[i] = a * scale[i] * p.motion.uv_max;
+        ux[i] = b * scale[i] * p.motion.ux_max;
+    }
     let nv = clamp(&(v + uv), &vmax);
     let mut nx = x + nv * p.motion.lambda_v + ux;
     nx[2] = nx[2].max(1.0);

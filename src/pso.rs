@@ -196,8 +196,7 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
                 std::mem::swap(prev_feat, feat);
             }
             for j in 0..4 {
-                let rp = rng.uniform();
-                let rg = rng.uniform();
+                let (rp, rg) = rng.uniform_pair();
                 q.vel[j] = p.pso.eta * q.vel[j]
                     + rp * p.pso.phi_p * (q.pbest[j] - q.x[j])
                     + rg * p.pso.phi_g * (best[j] - q.x[j]);

@@ -41,6 +41,20 @@ impl Stream {
         2.0 * self.uniform() - 1.0
     }
 
+    /// Two uniforms in [0, 1) from one draw, 32 bits each: the swarm's and the motion model's
+    /// coefficients need no finer steps, and one draw costs half of two.
+    pub fn uniform_pair(&mut self) -> (f64, f64) {
+        const STEP: f64 = 1.0 / (1u64 << 32) as f64;
+        let z = self.next_u64();
+        ((z >> 32) as f64 * STEP, (z as u32) as f64 * STEP)
+    }
+
+    /// Two uniforms in [-1, 1) from one draw (see [`Stream::uniform_pair`]).
+    pub fn symmetric_pair(&mut self) -> (f64, f64) {
+        let (a, b) = self.uniform_pair();
+        (2.0 * a - 1.0, 2.0 * b - 1.0)
+    }
+
     /// Standard normal (Box-Muller).
     pub fn normal(&mut self) -> f64 {
         let u1 = self.uniform().max(1e-300);
@@ -77,6 +91,8 @@ mod tests {
         for _ in 0..1000 {
             let x = s.uniform();
             assert!((0.0..1.0).contains(&x));
+            let (a, b) = s.uniform_pair();
+            assert!((0.0..1.0).contains(&a) && (0.0..1.0).contains(&b));
         }
     }
 }

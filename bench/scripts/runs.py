@@ -11,7 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DATA = os.environ.get('GENTRACK_DATA', os.path.join(ROOT, '..', 'shared', 'data'))
-BIN = os.path.join(ROOT, 'target', 'release', 'gentrack')
+BIN = os.environ.get('GENTRACK_BIN', os.path.join(ROOT, 'target', 'release', 'gentrack'))
 MOT17 = ['MOT17-02', 'MOT17-04', 'MOT17-05', 'MOT17-09']
 DETECTORS = ['frcnn', 'sdp', 'dpm']
 

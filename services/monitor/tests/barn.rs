@@ -131,10 +131,10 @@ fn the_herd_count_is_the_scene_count_in_every_second() {
 /// ten. What is left are tracks the tracker keeps on one cow while two overlap (both matched
 /// to detections of their own, which the count cannot tell from two cows side by side), and a
 /// cow hidden behind another for longer than `present_s`. Over seeds 1-8 the count was wrong
-/// in 48 of 472 seconds (50 before lone matched targets' swarms skipped HoG, 63 before an id
-/// that took its animal back from a newer id made that one stop counting, 86 when one match
-/// brought a replaced id back); 39 of them are seeds 6 and 7's, whose cows lie unseen behind
-/// others for half a minute.
+/// in 44 of 472 seconds (48 with a random draw per uniform, 50 before lone matched targets'
+/// swarms skipped HoG, 63 before an id that took its animal back from a newer id made that one
+/// stop counting, 86 when one match brought a replaced id back); 34 of them are seeds 6 and
+/// 7's, whose cows lie unseen behind others for half a minute.
 #[test]
 fn the_herd_count_is_within_one_on_other_barns() {
     for seed in [2, 3] {
