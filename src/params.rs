@@ -164,8 +164,8 @@ group! {
         /// Iterations per frame (the termination condition of Alg. 1). 3 is where the fitness
         /// of the global best stops improving on the sim scenes. 2 costs Super 15 % fewer
         /// instructions (MOT17-04) and passes `loso.py` (mean 52.55 -> 52.65, seeds 0-3), but
-        /// with frames never-used sims lose 0.1 and at seed 0 three suite runs fall 0.1 below
-        /// their committed floors, so 3 stays.
+        /// over tracker seeds 0-15 the suite's mean falls 0.06 and never-used sims with frames
+        /// (143-148) 0.06 for Super and 0.13 for Strengthen: small, always a loss, so 3 stays.
         iterations: usize = 3, Range::Count(0.0, 100.0);
         /// Inertia eta in (0, 1).
         eta: f64 = 0.5, Range::Open(0.0, 1.0);
