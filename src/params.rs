@@ -297,7 +297,10 @@ group! {
     Gate "gate" {
         /// A pair whose motion cost (the mean C_m over particles, eq. 30) is above this stays
         /// unmatched. C_m grows roughly with the square of the offset in box widths, so 0.05
-        /// admits about half a width; 0.1 and 0.2 let crowded MOT17 scenes swap ids.
+        /// admits about half a width; 0.1 and 0.2 let crowded MOT17 scenes swap ids. Suite
+        /// mean over tracker seeds 0-15 at 0.03 / 0.035 / 0.04 / 0.045 / 0.05 / 0.06 / 0.07:
+        /// 49.85 / 50.35 / 50.92 / 50.88 / 50.89 / 50.25 / 49.99; the MOT17 runs gain 0.2 at
+        /// 0.04 but TUD-Campus loses 2.1, so held out it would be lowered: 0.05 stays.
         motion: f64 = 0.05, Range::Unit;
         /// The gate of a track unmatched for `misses` frames is `motion * (1 + growth *
         /// misses)`, capped at 1: the longer a target is unseen, the further it may be from
