@@ -214,8 +214,12 @@ group! {
 group! {
     /// The fitness of the swarm, eqs. 15, 16, 28 and 29 (the paper's).
     Fitness "fitness" {
-        /// lambda_s: weight of appearance in eq. 28 when a frame is given. Without a frame the
-        /// motion term takes all the weight (lambda_m = 1).
+        /// lambda_s: weight of appearance in eq. 28 when a frame is given (the paper leaves it
+        /// open). Without a frame the motion term takes all the weight (lambda_m = 1). Fresh
+        /// sims with frames, tracker seeds 0-3, Strengthen / Super mean HOTA against 0.5: 0.1
+        /// +0.18 / +0.02, 0.25 +0.32 / -0.04, 0.4 +0.39 / +0.22, 0.75 -0.34 / -0.43 (sims
+        /// 150-153); 0.4 on 34 more (143-147, `--hard` 160-163, `--groups` 165-168, `--camera
+        /// pan` 170-173) +0.15 / +0.06, inside the seed spread, so 0.5 stays.
         lambda_s: f64 = 0.5, Range::Unit;
         /// sigma_h: weight of history fitness; sigma_h + sigma_p + sigma_i = 1.
         sigma_h: f64 = 0.6, Range::Unit;
