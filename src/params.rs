@@ -200,7 +200,12 @@ group! {
 }
 
 group! {
-    /// The association cost of eq. 21 (the paper's); the three weights sum to 1.
+    /// The association cost of eq. 21 (the paper's); the three weights sum to 1. The paper
+    /// leaves them open; every pair under the gate is matched, so they only settle contested
+    /// detections. `loso.py --moving --sims`, seeds 0-7, mean HOTA (lambda_p / lambda_d /
+    /// lambda_h): 0.6/0.2/0.2 52.72, 0.7/0.15/0.15 52.67, 0.8/0.1/0.1 52.74, 0.9/0.05/0.05
+    /// 52.81, which gains the sim barn 2.7 and MOT17-04 0.5 but held out lowers MOT17-02,
+    /// -05, -09 and TUD-Campus (-0.1 to -1.7): 0.6/0.2/0.2 stays.
     Cost "cost" {
         /// lambda_p: weight of the particle motion cost.
         lambda_p: f64 = 0.6, Range::PositiveUnit;
