@@ -167,18 +167,22 @@ group! {
         /// over tracker seeds 0-15 the suite's mean falls 0.06 and never-used sims with frames
         /// (143-148) 0.06 for Super and 0.13 for Strengthen: small, always a loss, so 3 stays.
         iterations: usize = 3, Range::Count(0.0, 100.0);
-        /// Inertia eta in (0, 1).
+        /// Inertia eta in (0, 1): 0.3 52.68, 0.7 52.64 mean HOTA against 52.72 (`loso.py
+        /// --moving --sims`, seeds 0-7; the figures beside the values below are the same
+        /// measurement, none passing leave-one-sequence-out with a gain above 0.01).
         eta: f64 = 0.5, Range::Open(0.0, 1.0);
         /// Cognitive weight phi_p in (1, 3).
         phi_p: f64 = 1.5, Range::Open(1.0, 3.0);
         /// Social weight phi_g in (1, 3).
         phi_g: f64 = 1.5, Range::Open(1.0, 3.0);
-        /// Per-dimension step clamp V_PSO^max, as a fraction of the box size.
+        /// Per-dimension step clamp V_PSO^max, as a fraction of the box size (0.05 52.68, 0.2
+        /// 52.72).
         step_max: f64 = 0.1, Range::AtLeast(0.0);
         /// sigma_0: a particle whose fitness is below this is replaced by the global best
         /// after the swarm (the post-PSO resampling of Alg. 1; the paper's other option,
         /// discarding it, and starting from the previous particles instead of the previous
-        /// optimum, are not offered: the paper recommends these).
+        /// optimum, are not offered: the paper recommends these). 0.3 and 0.7 track exactly
+        /// as 0.5 on every run: no particle's fitness falls that low.
         sigma_0: f64 = 0.5, Range::Unit;
     }
 }
@@ -190,11 +194,13 @@ group! {
     Motion "motion" {
         /// lambda_V: velocity contribution; 1 is a constant-velocity prediction.
         lambda_v: f64 = 1.0, Range::AtLeast(0.0);
-        /// U_X^max per axis as a fraction of the box size (the paper bounds noise by the box).
+        /// U_X^max per axis as a fraction of the box size (the paper bounds noise by the box;
+        /// 0.03 52.69, the sim barn -0.6; 0.08 52.57).
         ux_max: f64 = 0.05, Range::AtLeast(0.0);
-        /// U_V^max per axis as a fraction of the box size.
+        /// U_V^max per axis as a fraction of the box size (0.01 52.65, 0.04 52.63).
         uv_max: f64 = 0.02, Range::AtLeast(0.0);
-        /// V^max per axis as a fraction of the box size per frame: the velocity clamp.
+        /// V^max per axis as a fraction of the box size per frame: the velocity clamp (0.15
+        /// and 0.4 52.72).
         v_max: f64 = 0.25, Range::AtLeast(0.0);
     }
 }
@@ -273,11 +279,13 @@ group! {
         /// frames it makes no difference measured (`prune.py`, mean -0.0). 0 turns it off.
         young: u32 = 3, Range::Count(0.0, 1e6);
         /// Entrance penalty: a weak track whose box centre is within this fraction of its size
-        /// from the image border, or outside the image, ages faster.
+        /// from the image border, or outside the image, ages faster (`loso.py`, seeds 0-7:
+        /// 0.05 52.72, 0.2 52.71, against 52.72).
         border_margin: f64 = 0.1, Range::AtLeast(0.0);
         /// Extra age per frame of the entrance penalty.
         border_age_step: u32 = 2, Range::Count(0.0, 1e6);
-        /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range.
+        /// Expanded neighbour range epsilon_nei^exp as a multiple of the adaptive range
+        /// (`loso.py`, seeds 0-7: 1.5 52.73, 3 52.68, against 52.72: flat).
         nei_expand: f64 = 2.0, Range::AtLeast(1.0);
         /// sigma_s: step of the neighbour adjustment (eq. 31), applied every weak frame, so it
         /// compounds: 0.05 pulled occluded pedestrians onto their neighbours (MOT17-09 HOTA
