@@ -182,7 +182,8 @@ group! {
         /// after the swarm (the post-PSO resampling of Alg. 1; the paper's other option,
         /// discarding it, and starting from the previous particles instead of the previous
         /// optimum, are not offered: the paper recommends these). 0.3 and 0.7 track exactly
-        /// as 0.5 on every run: no particle's fitness falls that low.
+        /// as 0.5 on every run without frames, and with frames (sims 150) 0.3 too, 0.7 -0.02:
+        /// a particle's fitness seldom falls that low.
         sigma_0: f64 = 0.5, Range::Unit;
     }
 }
