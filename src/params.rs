@@ -277,7 +277,8 @@ group! {
         /// missed this many frames in a row, whatever its age. Without it, with frames, a track
         /// born of a false detection on textured background stays alive while the swarm finds
         /// the texture again (the rendered barn: 88 ids for 12 cows instead of 22). Without
-        /// frames it makes no difference measured (`prune.py`, mean -0.0). 0 turns it off.
+        /// frames it makes no difference measured (`prune.py`, mean -0.0; `loso.py`, seeds 0-7:
+        /// 2 52.73, 5 52.59, against 52.72). 0 turns it off.
         young: u32 = 3, Range::Count(0.0, 1e6);
         /// Entrance penalty: a weak track whose box centre is within this fraction of its size
         /// from the image border, or outside the image, ages faster (`loso.py`, seeds 0-7:
@@ -323,7 +324,8 @@ group! {
         /// The gate of a track unmatched for `misses` frames is `motion * (1 + growth *
         /// misses)`, capped at 1: the longer a target is unseen, the further it may be from
         /// where the motion model put it. 0 costs 0.6 mean HOTA over the suite with the
-        /// moving-camera runs (`prune.py`).
+        /// moving-camera runs (`prune.py`); 0.03 and 0.08 52.59 and 52.46 mean HOTA against
+        /// 52.72 (`loso.py --moving --sims`, seeds 0-7).
         growth: f64 = 0.05, Range::AtLeast(0.0);
     }
 }
@@ -393,11 +395,14 @@ group! {
 group! {
     /// What is reported (ours: the paper reports every live track).
     Output "output" {
-        /// Matches needed before a new track is reported.
+        /// Matches needed before a new track is reported (`loso.py --moving --sims`, seeds 0-7,
+        /// against 52.72, as below): 1 52.73 but held out TUD-Campus -2.7 and the sims -0.9 to
+        /// -2.0; 3 52.54.
         min_hits: u32 = 2, Range::Count(0.0, 1e6);
         /// A weak track is reported for at most this many frames after its last match.
         /// Reporting recovered tracks beyond this added false positives with frames; 0 costs
-        /// 3 mean HOTA (`prune.py`).
+        /// 3 mean HOTA (`prune.py`). 3 52.21; 8 53.09, but held out MOT17-05 (a moving
+        /// camera) -0.7, TUD-Campus -1.2 and TUD-Stadtmitte -0.7.
         weak_frames: u32 = 5, Range::Count(0.0, 1e6);
         /// A weak track is reported only while its innovation (the running mean of the motion
         /// cost at its matches, in [0, 1]) is at most this. A track whose detections kept
@@ -405,7 +410,8 @@ group! {
         /// extrapolated box that is often wrong: on TUD two in three reported weak boxes were
         /// false positives, against one in sixteen on MOT17. 0.03 is the lowest gate that costs
         /// nothing measurable on sims and degraded MOT17 and still gains on TUD (Campus +1.3,
-        /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames`.
+        /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames`. 0.02 52.74 (held
+        /// out, the sim barn -0.12), 0.05 52.68.
         innovation: f64 = 0.03, Range::Unit;
         /// The least share of a detection taken into the reported box of a matched track.
         /// The reported box is the detections through an alpha filter whose gain per axis
