@@ -402,7 +402,8 @@ group! {
         /// A weak track is reported for at most this many frames after its last match.
         /// Reporting recovered tracks beyond this added false positives with frames; 0 costs
         /// 3 mean HOTA (`prune.py`). 3 52.21; 8 53.09, but held out MOT17-05 (a moving
-        /// camera) -0.7, TUD-Campus -1.2 and TUD-Stadtmitte -0.7.
+        /// camera) -0.7, TUD-Campus -1.2 and TUD-Stadtmitte -0.7; 8 with `innovation` 0.015
+        /// 53.13, every held-out sequence level or better but MOT17-05, filmed walking (-0.45).
         weak_frames: u32 = 5, Range::Count(0.0, 1e6);
         /// A weak track is reported only while its innovation (the running mean of the motion
         /// cost at its matches, in [0, 1]) is at most this. A track whose detections kept
