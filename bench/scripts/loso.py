@@ -7,6 +7,7 @@ not lower that sequence's mean HOTA against the baseline by more than its tolera
 (runs.drop_tolerance).
 
 usage: loso.py NAME BASE V1 [V2 ...] [--variant super] [--seeds 0,1] [--set OTHER=VALUE ...] [--moving]
+               [--sims] [--rates]
   e.g. loso.py birth_containment 0 0.7     (the rule off, and on at its default)
 
 Prints the per-sequence mean HOTA of every value, the value chosen with each sequence held out
@@ -27,8 +28,14 @@ ap.add_argument('--tolerance', type=float, default=0.1,
 ap.add_argument('--sims', action='store_true', help='add synthetic crowd and barn runs (runs.sims)')
 ap.add_argument('--moving', action='store_true',
                 help='add the moving-camera runs: MOT17-02/04/09 x 3 detectors panned, zoomed and shaken (runs.augmented)')
+ap.add_argument('--rates', action='store_true',
+                help='add every run at half its frame rate (runs.subsampled): the same sequences, twice the motion a frame')
 a = ap.parse_args()
 suite = list(runs.RUNS)
+if a.rates:
+    import tempfile
+    tmp_rates = tempfile.mkdtemp()
+    suite += [runs.subsampled(r, 2, tmp_rates) for r in runs.RUNS]
 if a.moving:
     import tempfile
     tmp = tempfile.mkdtemp()

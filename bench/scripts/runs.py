@@ -190,6 +190,46 @@ def augmented(run, mode, seed, folder):
     return a
 
 
+def subsampled(run, k, folder):
+    """`run` at a k-th of its frame rate: every k-th frame of its detections and ground truth,
+    renumbered, written under `folder` (with seqinfo.ini's rate and length divided by k). A
+    camera that sends fewer frames, so every target moves k times as far between them."""
+    import configparser
+    out = os.path.join(folder, f'{run.name}.rate{k}')
+    os.makedirs(out, exist_ok=True)
+
+    def frame(f):
+        f = int(float(f))
+        return str((f - 1) // k + 1) if (f - 1) % k == 0 else None
+
+    with open(os.path.join(out, 'gt.txt'), 'w') as g:
+        for l in open(run.gt):
+            r = l.strip().split(',')
+            if len(r) > 1 and frame(r[0]):
+                g.write(','.join([frame(r[0])] + r[1:]) + '\n')
+    det_out = os.path.join(out, os.path.basename(run.det_path))
+    with open(det_out, 'w') as o:
+        for l in open(run.det_path):
+            r = l.strip().split(',')
+            if not r[0].strip().isdigit():
+                o.write(l)  # the CSV header
+            elif frame(r[0]):
+                o.write(','.join([frame(r[0])] + r[1:]) + '\n')
+    ini = os.path.join(os.path.dirname(run.gt), 'seqinfo.ini')
+    if os.path.exists(ini):
+        c = configparser.ConfigParser()
+        c.optionxform = str
+        c.read(ini)
+        s = c['Sequence']
+        s['frameRate'] = str(max(1, round(float(s['frameRate']) / k)))
+        s['seqLength'] = str((int(s['seqLength']) - 1) // k + 1)
+        with open(os.path.join(out, 'seqinfo.ini'), 'w') as f:
+            c.write(f, space_around_delimiters=False)
+    a = Run(run.seq, run.det)
+    a.name, a.det_path, a.gt = f'{run.name}.rate{k}', det_out, os.path.join(out, 'gt.txt')
+    return a
+
+
 def sims(folder, scenes=('crowd', 'barn'), seeds=(11, 12), frames=300):
     """Synthetic runs (`gentrack sim`, detections with the renderer's jitter, misses and false
     positives, no frames), named `SIM-<scene>.<seed>`: each scene is a sequence of its own for
