@@ -399,11 +399,11 @@ group! {
         /// against 52.72, as below): 1 52.73 but held out TUD-Campus -2.7 and the sims -0.9 to
         /// -2.0; 3 52.54.
         min_hits: u32 = 2, Range::Count(0.0, 1e6);
-        /// A weak track is reported for at most this many frames after its last match.
-        /// Reporting recovered tracks beyond this added false positives with frames; 0 costs
-        /// 3 mean HOTA (`prune.py`). 3 52.21; 8 53.09, but held out MOT17-05 (a moving
-        /// camera) -0.7, TUD-Campus -1.2 and TUD-Stadtmitte -0.7; 8 with `innovation` 0.015
-        /// 53.13, every held-out sequence level or better but MOT17-05, filmed walking (-0.45).
+        /// A weak track is reported for this many frames after its last match (longer when
+        /// its innovation is low, below). Reporting recovered tracks beyond this added false
+        /// positives with frames; 0 costs 3 mean HOTA (`prune.py`). Before the budget below:
+        /// 3 52.21; 8 53.09, but held out MOT17-05 (a moving camera) -0.7, TUD-Campus -1.2
+        /// and TUD-Stadtmitte -0.7.
         weak_frames: u32 = 5, Range::Count(0.0, 1e6);
         /// A weak track is reported only while its innovation (the running mean of the motion
         /// cost at its matches, in [0, 1]) is at most this. A track whose detections kept
@@ -413,6 +413,16 @@ group! {
         /// nothing measurable on sims and degraded MOT17 and still gains on TUD (Campus +1.3,
         /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames`. 0.02 52.74 (held
         /// out, the sim barn -0.12), 0.05 52.68.
+        ///
+        /// The same value budgets how long: past `weak_frames` a weak track stays reported
+        /// while its misses times its innovation are at most this. An extrapolated box strays
+        /// with the frames since the match and with how far the track's matches strayed from
+        /// its predictions, so a pedestrian walking steadily is carried through a long
+        /// occlusion and a jittery track is not. `loso.py --moving --sims --rates`, seeds 0-7,
+        /// mean HOTA 52.31 -> 53.13, every held-out sequence level or better (MOT17-02, -04,
+        /// -09 with their moved copies +1.0 to +1.1, MOT17-05 +0.10, TUD level); a budget of
+        /// its own (0.04) 53.24 but MOT17-05 -0.06, and the budget alone, without
+        /// `weak_frames`, cost the sims 1.4-5.
         innovation: f64 = 0.03, Range::Unit;
         /// The least share of a detection taken into the reported box of a matched track.
         /// The reported box is the detections through an alpha filter whose gain per axis

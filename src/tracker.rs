@@ -752,13 +752,17 @@ impl crate::params::Output {
     /// The output policy: whether `t` is reported after this frame's updates. Strong tracks
     /// once they have `min_hits` matches (or were reported before), new ones only in the first
     /// `min_hits` frames of a stream (`warmup`), weak ones that were reported before for up to
-    /// `weak_frames` frames after their last match and while their innovation is within
-    /// `innovation`.
+    /// `weak_frames` frames after their last match, or longer while their misses times their
+    /// innovation stay within `innovation`, and only while their innovation is within it.
     fn reports(&self, t: &Track, warmup: bool) -> bool {
         match t.state {
             TrackState::Strong => t.hits >= self.min_hits || t.id.is_some(),
             TrackState::New => self.min_hits <= 1 || warmup,
-            TrackState::Weak => t.id.is_some() && t.misses <= self.weak_frames && t.innovation <= self.innovation,
+            TrackState::Weak => {
+                t.id.is_some()
+                    && t.innovation <= self.innovation
+                    && (t.misses <= self.weak_frames || t.misses as f64 * t.innovation <= self.innovation)
+            }
         }
     }
 }
