@@ -411,7 +411,8 @@ group! {
         /// extrapolated box that is often wrong: on TUD two in three reported weak boxes were
         /// false positives, against one in sixteen on MOT17. 0.03 is the lowest gate that costs
         /// nothing measurable on sims and degraded MOT17 and still gains on TUD (Campus +1.3,
-        /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames`. 0.02 52.74 (held
+        /// Stadtmitte +0.3). 1 reports every weak track up to `weak_frames` (no budget below,
+        /// the paper preset). 0.02 52.74 (held
         /// out, the sim barn -0.12), 0.05 52.68.
         ///
         /// The same value budgets how long: past `weak_frames` a weak track stays reported
@@ -422,7 +423,8 @@ group! {
         /// mean HOTA 52.31 -> 53.13, every held-out sequence level or better (MOT17-02, -04,
         /// -09 with their moved copies +1.0 to +1.1, MOT17-05 +0.10, TUD level); a budget of
         /// its own (0.04) 53.24 but MOT17-05 -0.06, and the budget alone, without
-        /// `weak_frames`, cost the sims 1.4-5.
+        /// `weak_frames`, cost the sims 1.4-5. Fresh sims with frames level (310-313, `--hard`
+        /// 320-323: Super 83.24 / 81.94, +0.00 / +0.01).
         innovation: f64 = 0.03, Range::Unit;
         /// The least share of a detection taken into the reported box of a matched track.
         /// The reported box is the detections through an alpha filter whose gain per axis

@@ -753,7 +753,8 @@ impl crate::params::Output {
     /// once they have `min_hits` matches (or were reported before), new ones only in the first
     /// `min_hits` frames of a stream (`warmup`), weak ones that were reported before for up to
     /// `weak_frames` frames after their last match, or longer while their misses times their
-    /// innovation stay within `innovation`, and only while their innovation is within it.
+    /// innovation stay within `innovation`, and only while their innovation is within it (1
+    /// turns both off: every weak track up to `weak_frames`).
     fn reports(&self, t: &Track, warmup: bool) -> bool {
         match t.state {
             TrackState::Strong => t.hits >= self.min_hits || t.id.is_some(),
@@ -761,7 +762,8 @@ impl crate::params::Output {
             TrackState::Weak => {
                 t.id.is_some()
                     && t.innovation <= self.innovation
-                    && (t.misses <= self.weak_frames || t.misses as f64 * t.innovation <= self.innovation)
+                    && (t.misses <= self.weak_frames
+                        || (self.innovation < 1.0 && t.misses as f64 * t.innovation <= self.innovation))
             }
         }
     }
