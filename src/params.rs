@@ -403,7 +403,8 @@ group! {
         /// its innovation is low, below). Reporting recovered tracks beyond this added false
         /// positives with frames; 0 costs 3 mean HOTA (`prune.py`). Before the budget below:
         /// 3 52.21; 8 53.09, but held out MOT17-05 (a moving camera) -0.7, TUD-Campus -1.2
-        /// and TUD-Stadtmitte -0.7.
+        /// and TUD-Stadtmitte -0.7. With it (seeds 0-3, `--rates` too, against 53.14): 3
+        /// 53.11, the sims -1.1 to -1.9 held out; 8 53.04, MOT17-05 -1.2.
         weak_frames: u32 = 5, Range::Count(0.0, 1e6);
         /// A weak track is reported only while its innovation (the running mean of the motion
         /// cost at its matches, in [0, 1]) is at most this. A track whose detections kept
@@ -423,8 +424,9 @@ group! {
         /// mean HOTA 52.31 -> 53.13, every held-out sequence level or better (MOT17-02, -04,
         /// -09 with their moved copies +1.0 to +1.1, MOT17-05 +0.10, TUD level); a budget of
         /// its own (0.04) 53.24 but MOT17-05 -0.06, and the budget alone, without
-        /// `weak_frames`, cost the sims 1.4-5. Fresh sims with frames level (310-313, `--hard`
-        /// 320-323: Super 83.24 / 81.94, +0.00 / +0.01).
+        /// `weak_frames`, cost the sims 1.4-5. Seeds 0-3: 0.025 53.03, 0.035 53.18 but held
+        /// out TUD-Campus -0.55 and MOT17-05 -0.11, against 53.14. Fresh sims with frames
+        /// level (310-313, `--hard` 320-323: Super 83.24 / 81.94, +0.00 / +0.01).
         innovation: f64 = 0.03, Range::Unit;
         /// The least share of a detection taken into the reported box of a matched track.
         /// The reported box is the detections through an alpha filter whose gain per axis
