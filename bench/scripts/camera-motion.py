@@ -7,8 +7,7 @@ the PyPI peers (ByteTrack, OC-SORT, BoT-SORT from ../shared/tools/peers.py, in $
 default /tmp/peers-venv/bin/python, made by ../shared/tools/setup-eval.sh) on the same runs.
 
 usage: camera-motion.py [--variant super] [--seeds 0] [--set NAME=VALUE ...] [--off NAME=VALUE] [--peers]"""
-import argparse, os, subprocess, tempfile
-from concurrent.futures import ThreadPoolExecutor
+import argparse, tempfile
 import runs
 
 PEERS = ['tf_bytetrack', 'pyx_ocsort', 'rf_botsort']
@@ -20,20 +19,10 @@ ap.add_argument('--off', default='camera.min_tracks=0', help='the setting that t
 ap.add_argument('--peers', action='store_true', help='add the best peer per run (mean of the per-run best)')
 a = ap.parse_args()
 tmp = tempfile.mkdtemp()
-py = os.environ.get('PEERS_PY', '/tmp/peers-venv/bin/python')
-tool = os.path.join(os.path.dirname(runs.DATA), 'tools', 'peers.py')
 
 
 def best_peer(rs):
-    def one(job):
-        peer, r = job
-        out = os.path.join(tmp, f'{peer}-{r.name}.txt')
-        subprocess.run([py, tool, peer, r.det_path, out], check=True, capture_output=True)
-        return r.name, runs.score(r, out)['HOTA']
-    best = {}
-    with ThreadPoolExecutor(2) as ex:
-        for name, h in ex.map(one, [(p, r) for p in PEERS for r in rs]):
-            best[name] = max(best.get(name, 0.0), h)
+    best = runs.best_peers(rs, tmp, PEERS)
     return sum(best.values()) / len(best)
 
 

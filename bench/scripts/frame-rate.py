@@ -6,8 +6,7 @@ runs (ByteTrack, OC-SORT, BoT-SORT from ../shared/tools/peers.py, in $PEERS_PY, 
 /tmp/peers-venv/bin/python, made by ../shared/tools/setup-eval.sh).
 
 usage: frame-rate.py [--rates 1,2,3] [--seeds 0,1] [--set NAME=VALUE ...]"""
-import argparse, os, subprocess, tempfile
-from concurrent.futures import ThreadPoolExecutor
+import argparse, tempfile
 import runs
 
 PEERS = ['tf_bytetrack', 'pyx_bytetrack', 'pyx_ocsort', 'rf_botsort']
@@ -17,23 +16,7 @@ ap.add_argument('--seeds', default='0,1')
 ap.add_argument('--set', action='append', default=[])
 a = ap.parse_args()
 tmp = tempfile.mkdtemp()
-py = os.environ.get('PEERS_PY', '/tmp/peers-venv/bin/python')
-tool = os.path.join(os.path.dirname(runs.DATA), 'tools', 'peers.py')
 seeds = [int(s) for s in a.seeds.split(',')]
-
-
-def best_peers(rs):
-    def one(job):
-        peer, r = job
-        out = os.path.join(tmp, f'{peer}-{r.name}.txt')
-        subprocess.run([py, tool, peer, r.det_path, out], check=True, capture_output=True)
-        return r.name, runs.score(r, out)['HOTA']
-    best = {}
-    with ThreadPoolExecutor(2) as ex:
-        for name, h in ex.map(one, [(p, r) for p in PEERS for r in rs]):
-            best[name] = max(best.get(name, 0.0), h)
-    return best
-
 
 print('| frames kept | runs | Super HOTA | best peer HOTA | lead | runs behind the peer |')
 print('|---|---|---|---|---|---|')
@@ -41,7 +24,7 @@ for k in [int(x) for x in a.rates.split(',')]:
     rs = list(runs.RUNS) if k == 1 else [runs.subsampled(r, k, tmp) for r in runs.RUNS]
     per = [runs.evaluate(rs, seed=s, sets=a.set) for s in seeds]
     ours = {r.name: sum(p[r.name]['HOTA'] for p in per) / len(per) for r in rs}
-    peer = best_peers(rs)
+    peer = runs.best_peers(rs, tmp, PEERS)
     behind = [r.name.replace(f'.rate{k}', '') for r in rs if ours[r.name] <= peer[r.name]]
     m, pm = sum(ours.values()) / len(rs), sum(peer.values()) / len(rs)
     print(f"| 1 in {k} | {len(rs)} | {m:.2f} | {pm:.2f} | {m - pm:+.2f} | {', '.join(behind) or 'none'} |", flush=True)

@@ -13,7 +13,7 @@ usage: loso.py NAME BASE V1 [V2 ...] [--variant super] [--seeds 0,1] [--set OTHE
 Prints the per-sequence mean HOTA of every value, the value chosen with each sequence held out
 and what it does to that sequence, and the verdict. Exit status 0 when the best value over all
 runs is not the baseline and passes leave-one-sequence-out, 1 otherwise (keep the baseline)."""
-import argparse, sys
+import argparse, sys, tempfile
 import runs
 
 ap = argparse.ArgumentParser()
@@ -33,18 +33,14 @@ ap.add_argument('--rates', action='store_true',
 a = ap.parse_args()
 suite = list(runs.RUNS)
 if a.rates:
-    import tempfile
-    tmp_rates = tempfile.mkdtemp()
-    suite += [runs.subsampled(r, 2, tmp_rates) for r in runs.RUNS]
+    suite += [runs.subsampled(r, 2, tempfile.mkdtemp()) for r in runs.RUNS]
 if a.moving:
-    import tempfile
     tmp = tempfile.mkdtemp()
     suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
 seeds = [int(s) for s in a.seeds.split(',')]
 values = [a.base] + a.values
 if a.sims:
-    import tempfile as _t
-    suite += runs.sims(_t.mkdtemp())
+    suite += runs.sims(tempfile.mkdtemp())
 seqs = sorted({r.seq for r in suite})
 
 # HOTA[value][run] averaged over seeds, and per seed.

@@ -85,6 +85,25 @@ def peer_bars():
     return bars
 
 
+def best_peers(rs, folder, peers=('tf_bytetrack', 'pyx_ocsort', 'rf_botsort')):
+    """{run name: the best HOTA of `peers`} on runs `rs` (their own detections), each peer run
+    by ../shared/tools/peers.py in $PEERS_PY (default /tmp/peers-venv/bin/python, made by
+    ../shared/tools/setup-eval.sh); results are written under `folder`."""
+    py = os.environ.get('PEERS_PY', '/tmp/peers-venv/bin/python')
+    tool = os.path.join(os.path.dirname(DATA), 'tools', 'peers.py')
+
+    def one(job):
+        peer, r = job
+        out = os.path.join(folder, f'{peer}-{r.name}.txt')
+        subprocess.run([py, tool, peer, r.det_path, out], check=True, capture_output=True)
+        return r.name, score(r, out)['HOTA']
+    best = {}
+    with ThreadPoolExecutor(2) as ex:
+        for name, h in ex.map(one, [(p, r) for p in peers for r in rs]):
+            best[name] = max(best.get(name, 0.0), h)
+    return best
+
+
 def drop_tolerance(chosen, base, floor=0.1):
     """How far a held-out sequence may fall before it counts as lowered: `floor`, or twice the
     standard error of the paired per-seed differences (`chosen[s] - base[s]`, the sequence's mean
