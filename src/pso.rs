@@ -7,6 +7,11 @@ use crate::motion::axis_scale;
 use crate::params::Params;
 use crate::rng::Stream;
 
+/// A target's particles: held inline up to the defaults' counts (6, and Simple's 8), so a
+/// frame's sampling allocates nothing per target (MOT17-04, Simple: 7 % of the step's
+/// instructions were `malloc` and `free` of these).
+pub type Particles = smallvec::SmallVec<[State; 8]>;
+
 /// What a target's swarm is compared against.
 pub struct SwarmContext<'a> {
     /// History reference: the previous optimal state carried forward by the motion model's mean,
@@ -32,8 +37,6 @@ pub struct SwarmContext<'a> {
 /// The outcome of one target's PSO.
 #[derive(Debug, Clone)]
 pub struct SwarmResult {
-    /// Refined particles (personal bests after resampling) that enter the cost matrix.
-    pub particles: Vec<State>,
     /// The global best state.
     pub gbest: State,
     /// History fitness of the global best, f_{g,PSO}^h of eqs. 24 and 25.
@@ -75,10 +78,11 @@ struct Particle {
     pbest_terms: FitnessTerms,
 }
 
-/// Runs Alg. 1 on `init` and resamples; the refined particles come back in `init`'s buffer.
+/// Runs Alg. 1 on `particles` and resamples them in place: the refined particles (personal
+/// bests after resampling) are what enter the cost matrix.
 /// Deterministic given `rng`.
-pub fn optimise(init: Vec<State>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
-    SWARM.with_borrow_mut(|sw| run(init, sw, ctx, p, rng))
+pub fn optimise(particles: &mut [State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
+    SWARM.with_borrow_mut(|sw| run(particles, sw, ctx, p, rng))
 }
 
 thread_local! {
@@ -87,7 +91,13 @@ thread_local! {
     static SWARM: std::cell::RefCell<Vec<Particle>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
+fn run(
+    init: &mut [State],
+    sw: &mut Vec<Particle>,
+    ctx: &SwarmContext<'_>,
+    p: &Params,
+    rng: &mut Stream,
+) -> SwarmResult {
     let (sh, sp, si) = p.fitness_weights();
     let appearance = match (ctx.image, ctx.template) {
         (Some(img), Some(t)) => Some((img, t)),
@@ -122,7 +132,7 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
     // the largest total PSO travel and the gradient reach.
     let mut patch = appearance.map(|(img, _)| {
         let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for s in &init {
+        for s in init.iter() {
             let b = Bbox::from_state(s);
             let grow_w = b.w * (0.55 + p.pso.step_max * p.pso.iterations as f64);
             let grow_h = b.h * (0.55 + p.pso.step_max * p.pso.iterations as f64);
@@ -208,12 +218,11 @@ fn run(init: Vec<State>, sw: &mut Vec<Particle>, ctx: &SwarmContext<'_>, p: &Par
     }
 
     let gbest = sw[g].pbest;
-    let mut particles = init;
-    for (s, (x, q)) in particles.iter_mut().zip(sw.iter()).enumerate() {
+    for (s, (x, q)) in init.iter_mut().zip(sw.iter()).enumerate() {
         *x = if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest };
     }
     let gbest_terms = sw[g].pbest_terms;
-    SwarmResult { particles, gbest, gbest_fh: gbest_terms.history, with_appearance: appearance.is_some(), gbest_terms }
+    SwarmResult { gbest, gbest_fh: gbest_terms.history, with_appearance: appearance.is_some(), gbest_terms }
 }
 
 #[cfg(test)]
@@ -224,7 +233,7 @@ mod tests {
     fn swarm_moves_towards_reference() {
         let p = Params::default();
         let reference = State::new(100.0, 100.0, 20.0, 40.0);
-        let init: Vec<State> = (0..6).map(|k| State::new(104.0 + k as f64, 96.0, 20.0, 40.0)).collect();
+        let init: Particles = (0..6).map(|k| State::new(104.0 + k as f64, 96.0, 20.0, 40.0)).collect();
         let ctx = SwarmContext {
             reference,
             previous: reference,
@@ -236,11 +245,11 @@ mod tests {
             layout: HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 },
         };
         let mut r = Stream::keyed(0, 0, 0, 0);
-        let res = optimise(init.clone(), &ctx, &p, &mut r);
+        let mut particles = init.clone();
+        let res = optimise(&mut particles, &ctx, &p, &mut r);
         let d0 = (init[0] - reference).norm();
         assert!((res.gbest - reference).norm() <= d0);
         assert!(res.gbest_fh > 0.9 && res.gbest_fh <= 1.0);
-        assert_eq!(res.particles.len(), 6);
         assert!(!res.with_appearance);
     }
 }

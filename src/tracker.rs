@@ -140,7 +140,7 @@ impl Fanout for Pool {
 /// Per-target result of particle sampling and PSO.
 #[derive(Debug, Clone)]
 struct Plan {
-    particles: Vec<State>,
+    particles: crate::pso::Particles,
     gbest: State,
     gbest_fh: f64,
     evidence: bool,
@@ -261,9 +261,10 @@ impl Tracker {
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
             let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
-            let init: Vec<State> = (0..p.pso.particles).map(|_| sample(&t.x, &t.v, p, &mut rng).0).collect();
+            let mut particles: crate::pso::Particles =
+                (0..p.pso.particles).map(|_| sample(&t.x, &t.v, p, &mut rng).0).collect();
             if p.variant == Variant::Simple {
-                return Plan { particles: init, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
+                return Plan { particles, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
             }
             let scale = axis_scale(&t.bbox());
             let vs_max = (scale * (p.motion.v_max + p.motion.uv_max)).norm();
@@ -282,9 +283,9 @@ impl Tracker {
                 layout,
             };
             let mut prng = Stream::keyed(seed, frame, t.uid, PURPOSE_PSO);
-            let r = optimise(init, &ctx, p, &mut prng);
+            let r = optimise(&mut particles, &ctx, p, &mut prng);
             Plan {
-                particles: r.particles,
+                particles,
                 gbest: r.gbest,
                 gbest_fh: r.gbest_fh,
                 evidence: r.with_appearance,
