@@ -347,12 +347,17 @@ group! {
     Camera "camera" {
         /// The global image motion from the last frame is estimated when at least this many
         /// confident tracks (confirmed, matched in the last frame) agree on it, and every
-        /// track, prediction and particle is moved by it before association. At 4 and 6 the
-        /// six to eight people of TUD-Campus, walking in groups, cost it 2-3.5 HOTA; at 8 the
-        /// real runs are level and MOT17 runs with a shaking camera gain 15 HOTA.
+        /// track, prediction and particle is moved by it before association: MOT17 runs with
+        /// a shaking camera gain 15 HOTA. A turning camera (`runs.camera_path` turn) takes
+        /// targets out of view, so fewer are left to agree: `loso.py --moving --sims --rates`
+        /// (the turned runs included), seeds 0-7, mean HOTA 8 52.77, 6 52.99 (every held-out
+        /// sequence level or better), 5 53.06, 4 53.19, 3 53.18; below 6 the real walking
+        /// camera at its own rate loses (MOT17-05 x 3 detectors at 4: -0.30, SDP -1.0, against
+        /// +0.15 at 6) and at 3 TUD-Campus, six to eight people in groups, -2.3.
         ///
-        /// With at least this many confident tracks matched in this frame and the last, weak
-        /// tracks that appearance cannot place also take on the median of how those tracks'
+        /// With this many confident tracks matched in this frame and the last, and at least
+        /// `FOLLOW_MIN_TRACKS` (8, `tracker`), weak tracks that appearance cannot place
+        /// also take on the median of how those tracks'
         /// velocities changed: a panning camera speeds up and slows down every target's image
         /// motion at once, and a hidden target's track would keep the camera's velocity from
         /// when it was last seen. A median of changes (not of velocities) stays near zero on a
@@ -362,7 +367,7 @@ group! {
         /// rendered sims 0.8, so a track whose swarm has appearance evidence is left alone).
         ///
         /// 0 turns both off.
-        min_tracks: u32 = 8, Range::Count(0.0, 1e6);
+        min_tracks: u32 = 6, Range::Count(0.0, 1e6);
         /// 1: with a frame, the camera's shift since the last frame is also read from the
         /// pixels (the `frame_shift` module) and every track, prediction and particle moved by
         /// it before the estimate above, which then fits what is left (a zoom); needs no

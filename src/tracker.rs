@@ -704,6 +704,12 @@ fn adjust_by_neighbours(tracks: &mut [Track], before: &[(State, State, bool)], p
     }
 }
 
+/// Confident tracks the common change of velocity needs (see `params::Camera::min_tracks`):
+/// with 5 or 6 the rendered barn's dozen cows, walking on their own, moved every hidden cow
+/// (-0.6 to -0.9 HOTA, `loso.py --moving --sims --rates`, seeds 0-3), where the camera's
+/// estimate at those counts cost it nothing.
+const FOLLOW_MIN_TRACKS: usize = 8;
+
 /// Weak tracks take on the confident tracks' common change of velocity, the median over
 /// tracks matched in this frame and the last: a camera that speeds up or slows down its pan
 /// (see `params::Camera::min_tracks`).
@@ -718,7 +724,7 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
             dv.push(t.v[1] - b.1[1]);
         }
     }
-    if du.len() < p.camera.min_tracks as usize {
+    if du.len() < FOLLOW_MIN_TRACKS.max(p.camera.min_tracks as usize) {
         return;
     }
     let (cu, cv) = (median(&mut du), median(&mut dv));

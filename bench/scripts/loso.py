@@ -27,7 +27,7 @@ ap.add_argument('--tolerance', type=float, default=0.1,
                 help='a held-out drop smaller than this is within the seed spread of a sequence mean')
 ap.add_argument('--sims', action='store_true', help='add synthetic crowd and barn runs (runs.sims)')
 ap.add_argument('--moving', action='store_true',
-                help='add the moving-camera runs: MOT17-02/04/09 x 3 detectors panned, zoomed and shaken (runs.augmented)')
+                help='add the moving-camera runs: MOT17-02/04/09 x 3 detectors panned, zoomed, shaken and turned (runs.moving)')
 ap.add_argument('--rates', action='store_true',
                 help='add every run at half its frame rate (runs.subsampled): the same sequences, twice the motion a frame')
 a = ap.parse_args()
@@ -36,7 +36,7 @@ if a.rates:
     suite += [runs.subsampled(r, 2, tempfile.mkdtemp()) for r in runs.RUNS]
 if a.moving:
     tmp = tempfile.mkdtemp()
-    suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+    suite += runs.moving(tmp)
 seeds = [int(s) for s in a.seeds.split(',')]
 values = [a.base] + a.values
 if a.sims:

@@ -26,7 +26,7 @@ seeds = [int(s) for s in a.seeds.split(',')]
 suite = list(runs.RUNS)
 if a.moving:
     tmp = tempfile.mkdtemp()
-    suite += [runs.augmented(r, m, 0, tmp) for m in ['pan', 'zoom', 'shake'] for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+    suite += runs.moving(tmp)
 if a.sims:
     suite += runs.sims(tempfile.mkdtemp())
 seqs = sorted({r.seq for r in suite})

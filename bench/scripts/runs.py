@@ -140,7 +140,10 @@ def combined(ms, te_eval=None, py=None):
 def camera_path(mode, frames, width, height, seed):
     """A seeded, smooth camera motion per frame: (scale, du, dv) about the image centre.
     pan: a slow sweep of a tenth of the width and back; zoom: in and out by 15 %; shake: a
-    hand-held camera, a random walk of the velocity pulled back to the rest position."""
+    hand-held camera, a random walk of the velocity pulled back to the rest position; turn: a
+    vehicle's camera yawing, a third of the width in 45 frames (up to 1.2 % of the width a
+    frame), every 150 frames, alternately left and right (`augmented` drops the boxes the
+    view leaves)."""
     import math, random
     rng = random.Random(seed)
     phase = rng.uniform(0, 2 * math.pi)
@@ -150,6 +153,12 @@ def camera_path(mode, frames, width, height, seed):
             out.append((1.0, 0.1 * width * math.sin(2 * math.pi * f / 150 + phase), 0.02 * height * math.sin(2 * math.pi * f / 90 + phase)))
         elif mode == 'zoom':
             out.append((1.0 + 0.15 * math.sin(2 * math.pi * f / 200 + phase), 0.0, 0.0))
+        elif mode == 'turn':
+            # Each turn eases in and out (a raised cosine), so the speed peaks mid-turn.
+            k, t = divmod((f + int(phase / (2 * math.pi) * 150)) % 300, 150)
+            x = min(t / 45.0, 1.0)
+            step = 0.5 - 0.5 * math.cos(math.pi * x)
+            out.append((1.0, width / 3 * (step if k == 0 else 1.0 - step) - width / 6, 0.0))
         elif mode == 'shake':
             vu = 0.7 * vu - 0.05 * u + rng.gauss(0, 0.004 * width)
             vv = 0.7 * vv - 0.05 * v + rng.gauss(0, 0.004 * height)
@@ -158,6 +167,15 @@ def camera_path(mode, frames, width, height, seed):
         else:
             raise ValueError(mode)
     return out
+
+
+MOVES = ('pan', 'zoom', 'shake', 'turn')
+
+
+def moving(folder, seed=0):
+    """MOT17-02/04/09 x 3 detectors seen by each camera path of `MOVES`: the moving-camera
+    runs of `loso.py --moving` and `prune.py --moving`."""
+    return [augmented(r, m, seed, folder) for m in MOVES for r in RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
 
 
 def augmented(run, mode, seed, folder):
@@ -185,9 +203,15 @@ def augmented(run, mode, seed, folder):
         u, v = s * (u - cx) + cx + du, s * (v - cy) + cy + dv
         return u - s * w / 2, v - s * h / 2, s * w, s * h
 
+    def seen(x, y, w, h):
+        """A turn takes targets out of the view: a box whose centre left the image is gone."""
+        return mode != 'turn' or (0 <= x + w / 2 < width and 0 <= y + h / 2 < height)
+
     with open(os.path.join(out, 'gt.txt'), 'w') as g:
         for r in rows_gt:
             x, y, w, h = move(r[0], *map(float, r[2:6]))
+            if not seen(x, y, w, h):
+                continue
             g.write(','.join(r[:2] + [f'{x:.2f}', f'{y:.2f}', f'{w:.2f}', f'{h:.2f}'] + r[6:]) + '\n')
     lines = [l.rstrip('\n') for l in open(run.det_path) if l.strip()]
     det_out = os.path.join(out, os.path.basename(run.det_path))
@@ -199,6 +223,8 @@ def augmented(run, mode, seed, folder):
                 continue
             xs = 1 if run.mot17 else 2  # CSV: Frame,X,Y,W,H,P; MOT det: frame,id,x,y,w,h,...
             x, y, w, h = move(r[0], *map(float, r[xs:xs + 4]))
+            if not seen(x, y, w, h):
+                continue
             r[xs:xs + 4] = [f'{x:.2f}', f'{y:.2f}', f'{w:.2f}', f'{h:.2f}']
             o.write(','.join(r) + '\n')
     if os.path.exists(ini):
