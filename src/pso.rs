@@ -92,7 +92,7 @@ thread_local! {
 }
 
 fn run(
-    init: &mut [State],
+    particles: &mut [State],
     sw: &mut Vec<Particle>,
     ctx: &SwarmContext<'_>,
     p: &Params,
@@ -105,10 +105,10 @@ fn run(
     };
     let lambda_s = if appearance.is_some() { p.fitness.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
-    let n = init.len();
+    let n = particles.len();
     // HoG buffers only when appearance is used.
     sw.clear();
-    sw.extend(init.iter().map(|s| Particle {
+    sw.extend(particles.iter().map(|s| Particle {
         x: *s,
         vel: State::zeros(),
         prev_x: *s,
@@ -132,7 +132,7 @@ fn run(
     // the largest total PSO travel and the gradient reach.
     let mut patch = appearance.map(|(img, _)| {
         let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-        for s in init.iter() {
+        for s in particles.iter() {
             let b = Bbox::from_state(s);
             let grow_w = b.w * (0.55 + p.pso.step_max * p.pso.iterations as f64);
             let grow_h = b.h * (0.55 + p.pso.step_max * p.pso.iterations as f64);
@@ -218,7 +218,7 @@ fn run(
     }
 
     let gbest = sw[g].pbest;
-    for (s, (x, q)) in init.iter_mut().zip(sw.iter()).enumerate() {
+    for (s, (x, q)) in particles.iter_mut().zip(sw.iter()).enumerate() {
         *x = if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest };
     }
     let gbest_terms = sw[g].pbest_terms;
@@ -250,6 +250,8 @@ mod tests {
         let d0 = (init[0] - reference).norm();
         assert!((res.gbest - reference).norm() <= d0);
         assert!(res.gbest_fh > 0.9 && res.gbest_fh <= 1.0);
+        // Refined in place: the global best's own particle comes back as the best.
+        assert!(particles.contains(&res.gbest) && particles != init);
         assert!(!res.with_appearance);
     }
 }

@@ -37,7 +37,7 @@ def row(label, rs):
 
 print('| camera | runs | HOTA without | HOTA with | IDF1 without | IDF1 with |' + (' best peer HOTA |' if a.peers else ''))
 print('|---|---|---|---|---|---|' + ('---|' if a.peers else ''))
-base = [r for r in runs.RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+base = runs.STILL
 for mode in a.modes.split(','):
     for seed in [int(s) for s in a.seeds.split(',')]:
         rs = base if mode == 'static' else [runs.augmented(r, mode, seed, tmp) for r in base]

@@ -170,12 +170,14 @@ def camera_path(mode, frames, width, height, seed):
 
 
 MOVES = ('pan', 'zoom', 'shake', 'turn')
+# The still-camera sequences the camera paths move.
+STILL = [r for r in RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
 
 
 def moving(folder, seed=0):
     """MOT17-02/04/09 x 3 detectors seen by each camera path of `MOVES`: the moving-camera
     runs of `loso.py --moving` and `prune.py --moving`."""
-    return [augmented(r, m, seed, folder) for m in MOVES for r in RUNS if r.seq in ('MOT17-02', 'MOT17-04', 'MOT17-09')]
+    return [augmented(r, m, seed, folder) for m in MOVES for r in STILL]
 
 
 def augmented(run, mode, seed, folder):
