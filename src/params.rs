@@ -356,11 +356,10 @@ group! {
         /// +0.15 at 6) and at 3 TUD-Campus, six to eight people in groups, -2.3.
         ///
         /// With this many confident tracks matched in this frame and the last, and at least
-        /// `FOLLOW_MIN_TRACKS` (8, `tracker`), weak tracks that appearance cannot place
-        /// also take on the median of how those tracks'
-        /// velocities changed: a panning camera speeds up and slows down every target's image
-        /// motion at once, and a hidden target's track would keep the camera's velocity from
-        /// when it was last seen. A median of changes (not of velocities) stays near zero on a
+        /// `FOLLOW_MIN_TRACKS` (8, `tracker`), weak tracks that appearance cannot place also
+        /// take on the median of how those tracks' velocities changed: a panning camera
+        /// speeds up and slows down every target's image motion at once, and a hidden
+        /// target's track would keep the camera's velocity from when it was last seen. A median of changes (not of velocities) stays near zero on a
         /// still camera whoever comes and goes (`loso.py` on the suite with the moving-camera
         /// and sim runs, seeds 0-3: mean HOTA 51.88 -> 52.22, panned runs +1.0, every held-out
         /// sequence level or better; with frames, applied to every weak track, it cost the

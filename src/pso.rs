@@ -8,8 +8,8 @@ use crate::params::Params;
 use crate::rng::Stream;
 
 /// A target's particles: held inline up to the defaults' counts (6, and Simple's 8), so a
-/// frame's sampling allocates nothing per target (MOT17-04, Simple: 7 % of the step's
-/// instructions were `malloc` and `free` of these).
+/// frame's sampling allocates nothing per target (MOT17-04, Simple: 4 % fewer instructions
+/// a step than with a `Vec` each, callgrind).
 pub type Particles = smallvec::SmallVec<[State; 8]>;
 
 /// What a target's swarm is compared against.
