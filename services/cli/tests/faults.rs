@@ -119,6 +119,20 @@ fn bad_input_is_rejected_and_counted(pipeline: bool) {
     assert_eq!(lists, [1, 2, 5, 1]);
 }
 
+/// One line of the daemon's statistics for `camera`, from `gentrack stats`.
+fn stats_once(camera: &str, prefix: &str) -> String {
+    let o = bin().args(["stats", "--camera", camera, "--iox-prefix", prefix, "--count", "1"]).output().unwrap();
+    assert!(o.status.success());
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+/// The frames the daemon for `camera` has tracked so far, from its statistics.
+fn frames_tracked(camera: &str, prefix: &str) -> u64 {
+    let line = stats_once(camera, prefix);
+    let after = line.split("frames ").nth(1).unwrap_or_else(|| panic!("no frame count in {line:?}"));
+    after.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+}
+
 #[test]
 fn killed_detector_is_noticed_and_a_restarted_one_is_served() {
     let p = prefix("kill");
@@ -131,7 +145,14 @@ fn killed_detector_is_noticed_and_a_restarted_one_is_served() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(800));
+    // Killed once the daemon has tracked some of its lists (making 3000 sim frames first can
+    // take longer than any fixed wait on a loaded machine).
+    let start_wait = std::time::Instant::now();
+    while frames_tracked("k", &p) == 0 {
+        assert!(start_wait.elapsed() < Duration::from_secs(60), "the first detector was never tracked");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(300));
     signal(&first, rustix::process::Signal::KILL);
     assert!(!wait(first, Duration::from_secs(10)).success());
     std::thread::sleep(Duration::from_millis(500));
@@ -204,12 +225,7 @@ fn a_stuck_subscriber_delays_nobody_and_its_losses_are_counted() {
 fn a_killed_daemon_restarts_and_peers_reconnect() {
     let p = prefix("dk");
     let d1 = daemon_bin().args(["--camera", "dk", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap();
-    let stats_once = || {
-        let o = bin().args(["stats", "--camera", "dk", "--iox-prefix", &p, "--count", "1"]).output().unwrap();
-        assert!(o.status.success());
-        String::from_utf8_lossy(&o.stdout).to_string()
-    };
-    assert!(stats_once().contains("frames 0"));
+    assert!(stats_once("dk", &p).contains("frames 0"));
     signal(&d1, rustix::process::Signal::KILL);
     let _ = wait(d1, Duration::from_secs(10));
     let d2 = daemon_bin().args(["--camera", "dk", "--iox-prefix", &p]).stderr(Stdio::null()).spawn().unwrap();
