@@ -2,7 +2,7 @@
 //! association, and state updates of strong, weak and new tracks.
 
 use crate::appearance::{cosine, hog, HogLayout, ImageView};
-use crate::association::{assign, motion_cost_within, Pair};
+use crate::association::{assign, motion_cost_with, motion_cost_within, Pair};
 use crate::fitness::Neighbour;
 use crate::geometry::{median, order_by, Bbox, State};
 use crate::motion::{axis_scale, predict, sample};
@@ -868,6 +868,12 @@ fn pair_cost(motion: f64, d: &Detection, t: &Track, p: &Params) -> f64 {
 /// Admissible pairs with their eq. 21 cost, track by track. Detections are swept by centre u
 /// so each track only looks at detections that could overlap or lie within the distance
 /// bound; the tracks are shared out through `fan`.
+///
+/// A pair the gate turns away is admitted still when appearance moved the track's particles
+/// (its swarm used a frame), the motion model's own prediction passes the gate, and neither
+/// the track nor the detection has another pair: appearance may pull a swarm off a
+/// detection that jitters, but must not make a lone target's track miss it and a new one be
+/// born (fresh sims with frames, bench/README.md). Without frames the pairs are the same.
 fn candidate_pairs<E: Fanout>(
     tracks: &[Track],
     plans: &[Plan],
@@ -883,6 +889,7 @@ fn candidate_pairs<E: Fanout>(
     let max_det_h = dets.iter().map(|d| d.bbox.h).fold(0.0, f64::max);
     let parts = per_track_chunks(fan, tracks.len(), |range| {
         let mut pairs = Vec::with_capacity(4 * range.len());
+        let mut rescued = Vec::new();
         let mut diagonals = Vec::with_capacity(p.pso.particles);
         for i in range {
             let t = &tracks[i];
@@ -914,19 +921,39 @@ fn candidate_pairs<E: Fanout>(
                 if (d.bbox.v - pb.v).abs() > reach_v {
                     continue;
                 }
-                let Some(cm) = motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) else {
-                    continue;
-                };
-                pairs.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm });
+                match motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) {
+                    Some(cm) => pairs.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm }),
+                    None if plans[i].evidence
+                        && motion_cost_within(&[predicted[i]], &[pb.diagonal()], &d.bbox, gate).is_some() =>
+                    {
+                        let cm = motion_cost_with(&plans[i].particles, &diagonals, &d.bbox);
+                        rescued.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm });
+                    }
+                    None => {}
+                }
             }
         }
-        pairs
+        (pairs, rescued)
     });
-    if parts.len() == 1 {
-        return parts.into_iter().next().unwrap_or_default();
+    let (mut pairs, mut rescued) = (Vec::new(), Vec::new());
+    for (part, r) in parts {
+        pairs.extend(part);
+        rescued.extend(r);
     }
-    let mut pairs = Vec::with_capacity(parts.iter().map(Vec::len).sum());
-    parts.into_iter().for_each(|part| pairs.extend(part));
+    if rescued.is_empty() {
+        return pairs;
+    }
+    let (mut per_track, mut per_det) = (vec![0u32; tracks.len()], vec![0u32; dets.len()]);
+    for q in pairs.iter().chain(&rescued) {
+        per_track[q.track] += 1;
+        per_det[q.det] += 1;
+    }
+    rescued.retain(|q| per_track[q.track] == 1 && per_det[q.det] == 1);
+    if !rescued.is_empty() {
+        // Still track by track, as `associate` reads them; the other pairs keep their order.
+        pairs.extend(rescued);
+        pairs.sort_by_key(|q| q.track);
+    }
     pairs
 }
 
