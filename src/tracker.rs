@@ -935,7 +935,9 @@ fn candidate_pairs<E: Fanout>(
         }
         (pairs, rescued)
     });
-    let (mut pairs, mut rescued) = (Vec::new(), Vec::new());
+    // The first job's pairs are the list (a small scene is one job: nothing copied).
+    let mut parts = parts.into_iter();
+    let (mut pairs, mut rescued) = parts.next().unwrap_or_default();
     for (part, r) in parts {
         pairs.extend(part);
         rescued.extend(r);
