@@ -37,30 +37,31 @@ pub fn social(x: &State, v: &State, neighbours: &[Neighbour], eps_nei: f64, vs_m
     let n = neighbours.len() as f64;
     let r = (2.0 * eps_nei).max(1e-9);
     let vm = vs_max.max(1e-9);
-    // Two neighbours at a time, so that their square roots and divisions can share one
-    // vector instruction; the terms are added in the neighbours' order, the same sum.
+    // Distances capped at r and summed, then one division for the mean (a division a
+    // neighbour was a tenth of Super's step); two neighbours at a time, so that their square
+    // roots share one vector instruction.
     let term = |nb: &Neighbour| (x - nb.x).norm_squared();
-    let mut fp = 0.0;
+    let mut sum = [0.0f64; 2];
     let pairs = neighbours.chunks_exact(2);
     let last = pairs.remainder();
     for two in pairs {
         let d = [term(&two[0]).sqrt(), term(&two[1]).sqrt()];
-        let t = [d[0].min(r) / r, d[1].min(r) / r];
-        fp += t[0];
-        fp += t[1];
+        sum[0] += d[0].min(r);
+        sum[1] += d[1].min(r);
     }
     for nb in last {
-        fp += term(nb).sqrt().min(r) / r;
+        sum[0] += term(nb).sqrt().min(r);
     }
+    let fp = (sum[0] + sum[1]) / (r * n);
     if xi_p >= 1.0 {
         // The velocity share is off (the default): skip its sums.
-        return fp / n;
+        return fp;
     }
     let mut fv = 0.0;
     for nb in neighbours {
         fv += (v - nb.v).norm().min(vm) / vm;
     }
-    xi_p * fp / n + (1.0 - xi_p) * fv / n
+    xi_p * fp + (1.0 - xi_p) * fv / n
 }
 
 #[cfg(test)]
