@@ -38,8 +38,8 @@ pub fn social(x: &State, v: &State, neighbours: &[Neighbour], eps_nei: f64, vs_m
     let r = (2.0 * eps_nei).max(1e-9);
     let vm = vs_max.max(1e-9);
     // Distances capped at r and summed, then one division for the mean (a division a
-    // neighbour was a tenth of Super's step); two neighbours at a time, so that their square
-    // roots share one vector instruction.
+    // neighbour cost Super's step about 5 %, bench/README.md); two neighbours at a time, so
+    // that their square roots share one vector instruction.
     let term = |nb: &Neighbour| (x - nb.x).norm_squared();
     let mut sum = [0.0f64; 2];
     let pairs = neighbours.chunks_exact(2);
