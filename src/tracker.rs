@@ -894,10 +894,11 @@ fn candidate_pairs<E: Fanout>(
         for i in range {
             let t = &tracks[i];
             let pb = Bbox::from_state(&predicted[i]);
+            let pb_diag = pb.diagonal();
             let gate = t.gate(p);
             // A pair passes the gate only if some particle has C_m <= gate: it overlaps the
             // detection, or lies within gate * d_o of it. Beyond that reach no particle can.
-            let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb.diagonal());
+            let (mut su, mut sv, mut mw, mut mh, mut md) = (0.0f64, 0.0f64, pb.w, pb.h, pb_diag);
             diagonals.clear();
             for s in &plans[i].particles {
                 let b = Bbox::from_state(s);
@@ -924,7 +925,7 @@ fn candidate_pairs<E: Fanout>(
                 match motion_cost_within(&plans[i].particles, &diagonals, &d.bbox, gate) {
                     Some(cm) => pairs.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm }),
                     None if plans[i].evidence
-                        && motion_cost_within(&[predicted[i]], &[pb.diagonal()], &d.bbox, gate).is_some() =>
+                        && motion_cost_within(&[predicted[i]], &[pb_diag], &d.bbox, gate).is_some() =>
                     {
                         let cm = motion_cost_with(&plans[i].particles, &diagonals, &d.bbox);
                         rescued.push(Pair { track: i, det: dk, cost: pair_cost(cm, d, t, p), motion: cm });
