@@ -191,14 +191,9 @@ impl Level {
         (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
     }
 
-    /// Bilinear value at (x, y), `None` outside or off the background.
-    fn sample(&self, x: f64, y: f64) -> Option<f32> {
-        if x < 0.0 || y < 0.0 || x > (self.w - 1) as f64 || y > (self.h - 1) as f64 {
-            return None;
-        }
-        let (x0, y0) = ((x as usize).min(self.w.saturating_sub(2)), (y as usize).min(self.h.saturating_sub(2)));
-        let (x1, y1) = ((x0 + 1).min(self.w - 1), (y0 + 1).min(self.h - 1));
-        let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+    /// Bilinear value at the taps `tx`, `ty` (see [`tap`]), `None` off the background.
+    fn sample(&self, tx: Tap, ty: Tap) -> Option<f32> {
+        let ((x0, x1, ax), (y0, y1, ay)) = (tx, ty);
         let at = |i: usize, j: usize| j * self.w + i;
         if ![at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)].iter().all(|&k| self.background[k]) {
             return None;
@@ -216,40 +211,72 @@ impl Level {
     /// The fit also takes the light's gain from this picture to `next` (a cloud, a lamp
     /// switched on): without it a frame that brightens looks like one that zooms in, since
     /// brighter pixels at the edges of every structure fit a grown picture too.
+    ///
+    /// Where a pixel of `next` samples this picture depends on its column and its row apart,
+    /// so each step works that out once per column and once per row, not per pixel; the
+    /// normal equations are symmetric, so only their upper triangle is summed. The values are
+    /// the same as sampling pixel by pixel.
     fn refine(&self, next: &Level, dx: f64, dy: f64) -> Option<(f64, f64, f64)> {
         let (cx, cy) = (self.w as f64 / 2.0, self.h as f64 / 2.0);
         let (mut s, mut fx, mut fy, mut gain) = (1.0f64, dx, dy, 1.0f64);
         let mut cut = TRUNCATE as f64;
         let mut residuals = Vec::new();
+        // The pixels of `next` whose gradient can be taken (background, as are their four
+        // neighbours), in row order: the same at every step.
+        let (w, m) = (next.w, &next.background);
+        let inner: Vec<(usize, usize)> = (1..next.h.saturating_sub(1))
+            .flat_map(|y| (1..w.saturating_sub(1)).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let k = y * w + x;
+                m[k] && m[k - 1] && m[k + 1] && m[k - w] && m[k + w]
+            })
+            .collect();
         for _ in 0..REFINE_STEPS {
             residuals.clear();
-            let mut h = nalgebra::Matrix4::<f64>::zeros();
+            // Each column's and row's offset from the centre and where it samples this picture.
+            let cols: Vec<(f64, Option<Tap>)> = (0..w)
+                .map(|x| {
+                    let rx = x as f64 - cx;
+                    (rx, tap(cx + (rx - fx) / s, self.w))
+                })
+                .collect();
+            let rows: Vec<(f64, Option<Tap>)> = (0..next.h)
+                .map(|y| {
+                    let ry = y as f64 - cy;
+                    (ry, tap(cy + (ry - fy) / s, self.h))
+                })
+                .collect();
+            let mut upper = [0.0f64; 10];
             let mut g = nalgebra::Vector4::<f64>::zeros();
-            for y in 1..next.h.saturating_sub(1) {
-                for x in 1..next.w - 1 {
-                    let k = y * next.w + x;
-                    let m = &next.background;
-                    if !(m[k] && m[k - 1] && m[k + 1] && m[k - next.w] && m[k + next.w]) {
-                        continue;
+            for &(x, y) in &inner {
+                let ((rx, tx), (ry, ty)) = (cols[x], rows[y]);
+                let (Some(tx), Some(ty)) = (tx, ty) else { continue };
+                let Some(p) = self.sample(tx, ty) else { continue };
+                let k = y * w + x;
+                let e = gain * p as f64 - next.px[k] as f64;
+                if e.abs() > cut {
+                    continue;
+                }
+                residuals.push(e.abs());
+                let gx = 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64;
+                let gy = 0.5 * (next.px[k + w] - next.px[k - w]) as f64;
+                // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
+                // content outwards, so the residual gain prev(..) - next(x) falls by the
+                // gradient times the step (for the scale, times the distance from c); a
+                // larger gain raises it by prev's value.
+                let j = [gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s, -p as f64];
+                g += nalgebra::Vector4::from(j) * e;
+                let mut n = 0;
+                for a in 0..4 {
+                    for b in a..4 {
+                        upper[n] += j[a] * j[b];
+                        n += 1;
                     }
-                    let (rx, ry) = (x as f64 - cx, y as f64 - cy);
-                    let Some(p) = self.sample(cx + (rx - fx) / s, cy + (ry - fy) / s) else { continue };
-                    let e = gain * p as f64 - next.px[k] as f64;
-                    if e.abs() > cut {
-                        continue;
-                    }
-                    residuals.push(e.abs());
-                    let gx = 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64;
-                    let gy = 0.5 * (next.px[k + next.w] - next.px[k - next.w]) as f64;
-                    // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
-                    // content outwards, so the residual gain prev(..) - next(x) falls by the
-                    // gradient times the step (for the scale, times the distance from c); a
-                    // larger gain raises it by prev's value.
-                    let j = nalgebra::Vector4::new(gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s, -p as f64);
-                    g += j * e;
-                    h += j * j.transpose();
                 }
             }
+            // Entry (a, b) of the upper triangle, as summed row by row above.
+            const AT: [[usize; 4]; 4] = [[0, 1, 2, 3], [1, 4, 5, 6], [2, 5, 7, 8], [3, 6, 8, 9]];
+            let h = nalgebra::Matrix4::<f64>::from_fn(|a, b| upper[AT[a][b]]);
             let step = solve4(&h, &g)?;
             // The next step counts only pixels that fit about as well as most do (within five
             // robust standard deviations, wide enough to keep a zoom's edges before its fit
@@ -321,6 +348,18 @@ pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
     // and the fit is about the picture's centre.
     let (cx, cy) = (pf.w as f64 / 2.0 + 0.5, pf.h as f64 / 2.0 + 0.5);
     Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
+}
+
+/// Where a coordinate `t` of a picture `n` pixels long samples it: the pixel before, the
+/// one after and the weight of the one after; `None` outside the picture.
+type Tap = (usize, usize, f32);
+
+fn tap(t: f64, n: usize) -> Option<Tap> {
+    if t < 0.0 || t > (n - 1) as f64 {
+        return None;
+    }
+    let t0 = (t as usize).min(n.saturating_sub(2));
+    Some((t0, (t0 + 1).min(n - 1), (t - t0 as f64) as f32))
 }
 
 /// x with h x = g, for the symmetric 4 x 4 normal equations `h`; `None` when h is near
