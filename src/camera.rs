@@ -76,12 +76,17 @@ impl Warp {
 /// detections; `None` when fewer than `min_inliers` tracks agree (too few targets to tell the
 /// camera's motion from theirs).
 pub fn estimate(predicted: &[Bbox], dets: &[Bbox], min_inliers: usize) -> Option<Warp> {
+    estimate_ordered(predicted, dets, &crate::geometry::order_by(dets.iter().map(|d| d.u)), min_inliers)
+}
+
+/// [`estimate`] with the detections' indices in order of their centre u given (`by_u`, as
+/// `geometry::order_by` makes it), for a caller that sorts them once for other work too.
+pub fn estimate_ordered(predicted: &[Bbox], dets: &[Bbox], by_u: &[usize], min_inliers: usize) -> Option<Warp> {
     if min_inliers == 0 || predicted.len() < min_inliers || dets.len() < min_inliers {
         return None;
     }
     // The detections by x, so each track looks only at those within its reach (a slightly
     // wider window, then the exact test).
-    let by_u = crate::geometry::order_by(dets.iter().map(|d| d.u));
     let us: Vec<f64> = by_u.iter().map(|&k| dets[k].u).collect();
     let window = |p: &Bbox, reach: f64| {
         let slack = reach.abs() * 1e-6 + 1e-9;

@@ -342,11 +342,13 @@ impl Tracker {
         if let Some(w) = self.frame_motion(image.as_ref(), picture, &dets, &predicted) {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
-        if let Some(w) = self.camera_motion(&predicted, &dets) {
+        // The detections by centre u, once, for the camera's estimate and the pairs' sweep.
+        let by_u = order_by(dets.iter().map(|d| d.bbox.u));
+        if let Some(w) = self.camera_motion(&predicted, &dets, &by_u) {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
         }
         let p = &self.params;
-        let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, p, fan);
+        let pairs = candidate_pairs(&self.tracks, &plans, &predicted, &dets, &by_u, p, fan);
         let mut assoc = associate(self.tracks.len(), dets.len(), &pairs);
         if let (Some(img), true) = (image.as_ref(), p.variant != Variant::Simple) {
             reidentify(&self.tracks, &plans, &predicted, &dets, img, &mut assoc, p);
@@ -483,7 +485,7 @@ impl Tracker {
 
     /// The camera's motion from the last frame to this one (see the `camera` module), from
     /// the tracks confirmed and matched in the last frame.
-    fn camera_motion(&self, predicted: &[State], dets: &[Detection]) -> Option<crate::camera::Warp> {
+    fn camera_motion(&self, predicted: &[State], dets: &[Detection], by_u: &[usize]) -> Option<crate::camera::Warp> {
         let min = self.params.camera.min_tracks as usize;
         if min == 0 {
             return None;
@@ -499,7 +501,7 @@ impl Tracker {
             return None;
         }
         let boxes: Vec<Bbox> = dets.iter().map(|d| d.bbox).collect();
-        crate::camera::estimate(&confident, &boxes, min)
+        crate::camera::estimate_ordered(&confident, &boxes, by_u, min)
     }
 }
 
@@ -866,8 +868,8 @@ fn pair_cost(motion: f64, d: &Detection, t: &Track, p: &Params) -> f64 {
 }
 
 /// Admissible pairs with their eq. 21 cost, track by track. Detections are swept by centre u
-/// so each track only looks at detections that could overlap or lie within the distance
-/// bound; the tracks are shared out through `fan`.
+/// (`order`: their indices in that order) so each track only looks at detections that could
+/// overlap or lie within the distance bound; the tracks are shared out through `fan`.
 ///
 /// A pair the gate turns away is admitted still when appearance moved the track's particles
 /// (its swarm used a frame), the motion model's own prediction passes the gate, and neither
@@ -879,10 +881,10 @@ fn candidate_pairs<E: Fanout>(
     plans: &[Plan],
     predicted: &[State],
     dets: &[Detection],
+    order: &[usize],
     p: &Params,
     fan: &E,
 ) -> Vec<Pair> {
-    let order = order_by(dets.iter().map(|d| d.bbox.u));
     let us: Vec<f64> = order.iter().map(|&k| dets[k].bbox.u).collect();
     let max_det_diag = dets.iter().map(|d| d.bbox.diagonal()).fold(0.0, f64::max);
     let max_det_w = dets.iter().map(|d| d.bbox.w).fold(0.0, f64::max);
