@@ -350,10 +350,11 @@ pub fn motion(prev: &Thumb, next: &Thumb) -> Option<Warp> {
     Some(Warp { s, du: pf.scale * ((1.0 - s) * cx + fx), dv: pf.scale * ((1.0 - s) * cy + fy) })
 }
 
-/// Where a coordinate `t` of a picture `n` pixels long samples it: the pixel before, the
-/// one after and the weight of the one after; `None` outside the picture.
+/// Where a coordinate samples a picture along one axis: the pixel before, the one after and
+/// the weight of the one after.
 type Tap = (usize, usize, f32);
 
+/// The [`Tap`] of coordinate `t` on an axis `n` pixels long; `None` outside the picture.
 fn tap(t: f64, n: usize) -> Option<Tap> {
     if t < 0.0 || t > (n - 1) as f64 {
         return None;

@@ -107,7 +107,6 @@ fn run(
     let lambda_s = if appearance.is_some() { p.fitness.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = particles.len();
-    // HoG buffers only when appearance is used.
     // Field by field into the kept buffer: a whole `Particle` built and copied in took a
     // memcpy call each (3 % of Super's step on MOT17-04, perf).
     sw.resize_with(n, Particle::default);
@@ -121,6 +120,7 @@ fn run(
         q.pbest_f = f64::NEG_INFINITY;
         q.pbest_terms = FitnessTerms::default();
     }
+    // HoG buffers only when appearance is used.
     let mut feats: Vec<[Vec<f32>; 2]> =
         if appearance.is_some() { (0..n).map(|_| [Vec::new(), Vec::new()]).collect() } else { Vec::new() };
     // The template's squared norm, over the part a HoG vector of this layout pairs with.
