@@ -804,31 +804,28 @@ fn per_track_chunks<E: Fanout, R: Send>(fan: &E, n: usize, f: impl Fn(std::ops::
 /// For each track, the other tracks whose predicted centre lies within `scale` times its
 /// diagonal (the adaptive range epsilon_nei of eq. 29), in ascending order, all in one list:
 /// track `i`'s are `list[starts[i]..starts[i + 1]]`. Each track looks only at the centres
-/// within its range in u (sorted once), and the tracks are shared out through `fan`.
+/// within its range in u (sorted once), and among many targets only at those within its range
+/// in v too ([`Strips`]). The tracks are shared out through `fan`.
 fn neighbour_lists<E: Fanout>(predicted: &[State], scale: f64, fan: &E) -> (Vec<usize>, Vec<usize>) {
     let n = predicted.len();
     let order = order_by(predicted.iter().map(|s| s[0]));
-    // Centres in that order, side by side, so the scan reads memory in sequence.
-    let centres: Vec<(f64, f64)> = order.iter().map(|&k| (predicted[k][0], predicted[k][1])).collect();
+    let ranges: Vec<f64> = predicted.iter().map(|s| Bbox::from_state(s).diagonal() * scale).collect();
+    let centres = order.iter().map(|&k| (predicted[k][0], predicted[k][1], k));
+    let strips = Strips::new(centres.collect(), ranges.iter().copied().fold(0.0, f64::max));
     let parts = per_track_chunks(fan, n, |tracks| {
         let mut counts = Vec::with_capacity(tracks.len());
         let mut list = Vec::with_capacity(8 * tracks.len());
         for i in tracks {
-            let r = Bbox::from_state(&predicted[i]).diagonal() * scale;
+            let r = ranges[i];
             let (ui, vi) = (predicted[i][0], predicted[i][1]);
             let start = list.len();
             // The distance is at least |du| and at least |dv|, so beyond r in either is out.
-            let lo = centres.partition_point(|c| c.0 < ui - r);
-            for (&(u, v), &j) in centres[lo..].iter().zip(&order[lo..]) {
-                let du = u - ui;
-                if du > r {
-                    break;
-                }
-                let dv = v - vi;
+            strips.near(ui, vi, r, |&(u, v, j)| {
+                let (du, dv) = (u - ui, v - vi);
                 if j != i && dv.abs() <= r && (du * du + dv.powi(2)).sqrt() < r {
                     list.push(j);
                 }
-            }
+            });
             list[start..].sort_unstable();
             counts.push(list.len() - start);
         }
@@ -844,6 +841,71 @@ fn neighbour_lists<E: Fanout>(predicted: &[State], scale: f64, fan: &E) -> (Vec<
         list.extend(part);
     }
     (starts, list)
+}
+
+/// Points (u, v, index) for finding those within a distance in u and in v of a place. From
+/// [`STRIPS_FROM`] points they are cut into strips in u, each less than `width` wide and
+/// sorted by v, so that a band of u meets two or three strips and in each only the points
+/// within the range of v are read (a grid of 1000 targets: 8 % fewer instructions a step);
+/// below that the points are sorted by u and the band is read whole, which is cheaper
+/// (MOT17-04's 40 people in strips cost Super 3 % more).
+struct Strips {
+    /// The points: by u, or strip by strip, each strip by v.
+    points: Vec<(f64, f64, usize)>,
+    /// Each strip's first point and least and greatest u; empty when not cut into strips.
+    strips: Vec<(usize, f64, f64)>,
+}
+
+/// The number of points from which [`Strips`] cuts strips.
+const STRIPS_FROM: usize = 200;
+
+impl Strips {
+    /// `points` sorted by u.
+    fn new(mut points: Vec<(f64, f64, usize)>, width: f64) -> Self {
+        let mut strips = Vec::new();
+        if points.len() >= STRIPS_FROM {
+            let mut b = 0;
+            while b < points.len() {
+                let limit = points[b].0 + width;
+                let e = b + 1 + points[b + 1..].partition_point(|q| q.0 < limit);
+                strips.push((b, points[b].0, points[e - 1].0));
+                b = e;
+            }
+            strips.push((points.len(), 0.0, 0.0));
+            for w in strips.windows(2) {
+                points[w[0].0..w[1].0].sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+            }
+        }
+        Strips { points, strips }
+    }
+
+    /// Calls `f` for every point whose u lies within [ui - r, ui + r], in strips only for those
+    /// whose v lies within [vi - r, vi + r] too (`f` checks v itself).
+    fn near(&self, ui: f64, vi: f64, r: f64, mut f: impl FnMut(&(f64, f64, usize))) {
+        if self.strips.is_empty() {
+            let lo = self.points.partition_point(|q| q.0 < ui - r);
+            for q in &self.points[lo..] {
+                if q.0 - ui > r {
+                    break;
+                }
+                f(q);
+            }
+            return;
+        }
+        let first = self.strips[..self.strips.len() - 1].partition_point(|s| s.2 < ui - r);
+        for w in self.strips[first..].windows(2).take_while(|w| w[0].1 - ui <= r) {
+            let strip = &self.points[w[0].0..w[1].0];
+            let a = strip.partition_point(|q| q.1 - vi < -r);
+            for q in &strip[a..] {
+                if q.1 - vi > r {
+                    break;
+                }
+                if q.0 >= ui - r && q.0 - ui <= r {
+                    f(q);
+                }
+            }
+        }
+    }
 }
 
 fn neighbours_of(i: usize, x: &State, states: &[State], tracks: &[Track], scale: f64) -> Option<Vec<State>> {
@@ -1060,26 +1122,31 @@ mod tests {
 
     #[test]
     fn neighbour_lists_match_a_scan_of_every_pair() {
-        // Boxes of many sizes, some on the same spot, some far apart in v only.
+        // Boxes of many sizes, some on the same spot, some far apart in v only; more tracks
+        // than one job takes, so the lists are put together from several; fewer and more
+        // than `Strips` cuts into strips.
         let mut r = Stream::keyed(5, 0, 0, 0);
-        // More tracks than one job takes, so the lists are put together from several.
-        let predicted: Vec<State> = (0..3 * CHUNK + 5)
-            .map(|k| {
-                let (u, v) = if k % 7 == 0 { (50.0, 50.0) } else { (r.uniform() * 400.0, r.uniform() * 3000.0) };
-                State::new(u, v, 5.0 + r.uniform() * 60.0, 10.0 + r.uniform() * 120.0)
-            })
-            .collect();
-        let (starts, list) = neighbour_lists(&predicted, 1.0, &Sequential);
-        assert_eq!((starts.clone(), list.clone()), neighbour_lists(&predicted, 1.0, &Threads(2)));
-        assert_eq!(starts.len(), predicted.len() + 1);
-        for (i, a) in predicted.iter().enumerate() {
-            let r = Bbox::from_state(a).diagonal();
-            let want: Vec<usize> = (0..predicted.len())
-                .filter(|&j| j != i && ((predicted[j][0] - a[0]).powi(2) + (predicted[j][1] - a[1]).powi(2)).sqrt() < r)
+        for n in [STRIPS_FROM - 1, STRIPS_FROM + 3 * CHUNK] {
+            let predicted: Vec<State> = (0..n)
+                .map(|k| {
+                    let (u, v) = if k % 7 == 0 { (50.0, 50.0) } else { (r.uniform() * 400.0, r.uniform() * 3000.0) };
+                    State::new(u, v, 5.0 + r.uniform() * 60.0, 10.0 + r.uniform() * 120.0)
+                })
                 .collect();
-            assert_eq!(&list[starts[i]..starts[i + 1]], &want[..], "track {i}");
+            let (starts, list) = neighbour_lists(&predicted, 1.0, &Sequential);
+            assert_eq!((starts.clone(), list.clone()), neighbour_lists(&predicted, 1.0, &Threads(2)));
+            assert_eq!(starts.len(), predicted.len() + 1);
+            for (i, a) in predicted.iter().enumerate() {
+                let r = Bbox::from_state(a).diagonal();
+                let want: Vec<usize> = (0..predicted.len())
+                    .filter(|&j| {
+                        j != i && ((predicted[j][0] - a[0]).powi(2) + (predicted[j][1] - a[1]).powi(2)).sqrt() < r
+                    })
+                    .collect();
+                assert_eq!(&list[starts[i]..starts[i + 1]], &want[..], "{n} tracks, track {i}");
+            }
+            assert!(!list.is_empty());
         }
-        assert!(!list.is_empty());
     }
 
     #[test]
