@@ -852,8 +852,8 @@ fn neighbour_lists<E: Fanout>(predicted: &[State], scale: f64, fan: &E) -> (Vec<
 struct Strips {
     /// The points: by u, or strip by strip, each strip by v.
     points: Vec<(f64, f64, usize)>,
-    /// Each strip's first point and least and greatest u; empty when not cut into strips.
-    strips: Vec<(usize, f64, f64)>,
+    /// Each strip's points and their least and greatest u; empty when not cut into strips.
+    strips: Vec<(std::ops::Range<usize>, f64, f64)>,
 }
 
 /// The number of points from which [`Strips`] cuts strips.
@@ -868,12 +868,11 @@ impl Strips {
             while b < points.len() {
                 let limit = points[b].0 + width;
                 let e = b + 1 + points[b + 1..].partition_point(|q| q.0 < limit);
-                strips.push((b, points[b].0, points[e - 1].0));
+                strips.push((b..e, points[b].0, points[e - 1].0));
                 b = e;
             }
-            strips.push((points.len(), 0.0, 0.0));
-            for w in strips.windows(2) {
-                points[w[0].0..w[1].0].sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+            for (range, _, _) in &strips {
+                points[range.clone()].sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
             }
         }
         Strips { points, strips }
@@ -892,9 +891,9 @@ impl Strips {
             }
             return;
         }
-        let first = self.strips[..self.strips.len() - 1].partition_point(|s| s.2 < ui - r);
-        for w in self.strips[first..].windows(2).take_while(|w| w[0].1 - ui <= r) {
-            let strip = &self.points[w[0].0..w[1].0];
+        let first = self.strips.partition_point(|s| s.2 < ui - r);
+        for (range, _, _) in self.strips[first..].iter().take_while(|s| s.1 - ui <= r) {
+            let strip = &self.points[range.clone()];
             let a = strip.partition_point(|q| q.1 - vi < -r);
             for q in &strip[a..] {
                 if q.1 - vi > r {
