@@ -555,10 +555,11 @@ fn associate(n_tracks: usize, n_dets: usize, pairs: &[Pair]) -> Association {
 /// confirmed track and an unmatched detection that would start a new track are matched when
 /// the detection's HoG is more like this track's template than like any other confirmed
 /// track's, by `appearance.reid_margin`, and it lies where the target could have walked since
-/// its last match (`motion.v_max` box sizes a frame from the prediction). A target that comes
-/// out from behind another after its prediction drifted off then keeps its id instead of
-/// being born again; among look-alikes the margin is not met and nothing changes. The pairs
-/// are solved by the same assignment, most alike first.
+/// its last match (`motion.v_max` box sizes a frame from the prediction), while the track's
+/// prediction is still in the image. A target that comes out from behind another after its
+/// prediction drifted off then keeps its id instead of being born again; among look-alikes the
+/// margin is not met and nothing changes. The pairs are solved by the same assignment, most
+/// alike first.
 fn reidentify(
     tracks: &[Track],
     plans: &[Plan],
@@ -572,8 +573,17 @@ fn reidentify(
     if margin >= 1.0 {
         return;
     }
+    // A track whose prediction has left the image stands for a target that walked out of view:
+    // a detection inside is someone else.
+    let (w, h) = (img.width() as f64, img.height() as f64);
+    let in_view = |x: &State| (0.0..=w).contains(&x[0]) && (0.0..=h).contains(&x[1]);
     let lost: Vec<usize> = (0..tracks.len())
-        .filter(|&i| assoc.matched[i].is_none() && tracks[i].hits >= p.output.min_hits && tracks[i].template.is_some())
+        .filter(|&i| {
+            assoc.matched[i].is_none()
+                && tracks[i].hits >= p.output.min_hits
+                && tracks[i].template.is_some()
+                && in_view(&predicted[i])
+        })
         .collect();
     let free: Vec<usize> =
         (0..dets.len()).filter(|&k| !assoc.det_used[k] && dets[k].score >= p.birth.min_conf).collect();
@@ -1051,6 +1061,32 @@ mod tests {
         // Once missed, the lone target's swarm looks for it by appearance too.
         tr.step(&FrameInput { frame: 4, detections: &all[..2], image: Some(img), image_size: None });
         assert_eq!(evidence(&tr, 5), [true, true, true]);
+    }
+
+    #[test]
+    fn a_track_gone_out_of_view_is_not_reidentified() {
+        // A lost, confirmed track whose template is the look of a free detection, predicted
+        // within reach of it: inside the image it is re-identified, past the edge it is not.
+        let (w, h) = (240usize, 100usize);
+        let mut r = Stream::keyed(3, 0, 0, 0);
+        let buf: Vec<u8> = (0..w * h * 3).map(|_| r.below(256) as u8).collect();
+        let img = ImageView::new(&buf, w, h, w * 3, crate::PixelFormat::Rgb8).unwrap();
+        let p = Params::default();
+        let d = det(200.0, 30.0);
+        let mut t = Track::new(1, &d.bbox, 0.9, 1);
+        (t.hits, t.misses) = (p.output.min_hits, 10);
+        t.template = Some(det_hog(&mut [None], 0, &img, &d.bbox).to_vec());
+        let plan =
+            Plan { particles: [t.x].into_iter().collect(), gbest: t.x, gbest_fh: 0.0, evidence: false, terms: None };
+        let matched = |u: f64| {
+            let mut x = t.x;
+            x[0] = u;
+            let mut assoc = Association { matched: vec![None], det_used: vec![false], hogs: vec![None] };
+            reidentify(std::slice::from_ref(&t), std::slice::from_ref(&plan), &[x], &[d], &img, &mut assoc, &p);
+            assoc.matched[0].is_some()
+        };
+        assert!(matched(230.0));
+        assert!(!matched(245.0));
     }
 
     #[test]
