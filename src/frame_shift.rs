@@ -82,15 +82,26 @@ impl Picture {
         let mut column = vec![0u16; span];
         let mut px = Vec::with_capacity(w * h);
         let norm = 1.0 / (rows * step * bpp) as f32;
+        let mut band: Vec<&[u8]> = Vec::with_capacity(rows);
+        // Columns a few dozen bytes at a time, each summed down the block's rows in registers
+        // and stored once (summing whole rows into `column` stored it once a row).
+        const CHUNK: usize = 64;
+        let whole = span / CHUNK * CHUNK;
         for j in 0..h {
-            for r in (0..step).step_by(row_step) {
-                let row = &img.row((j * step + r).min(img.height() - 1))[..span];
-                if r == 0 {
-                    // The block's first row starts the sums (no pass to zero them first).
-                    column.iter_mut().zip(row).for_each(|(c, &b)| *c = b as u16);
-                } else {
-                    column.iter_mut().zip(row).for_each(|(c, &b)| *c += b as u16);
+            band.clear();
+            band.extend((0..step).step_by(row_step).map(|r| &img.row((j * step + r).min(img.height() - 1))[..span]));
+            for (c, out) in column[..whole].chunks_exact_mut(CHUNK).enumerate() {
+                let mut acc = [0u16; CHUNK];
+                for row in &band {
+                    let row: &[u8; CHUNK] = row[c * CHUNK..(c + 1) * CHUNK].try_into().expect("a chunk");
+                    for k in 0..CHUNK {
+                        acc[k] += row[k] as u16;
+                    }
                 }
+                out.copy_from_slice(&acc);
+            }
+            for (c, out) in column.iter_mut().enumerate().skip(whole) {
+                *out = band.iter().map(|row| row[c] as u16).sum();
             }
             px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
         }
