@@ -269,22 +269,27 @@ fn accumulate(
         // [0.5, bins + 0.5), so truncation is floor.
         pos[k] = unsigned_angle(gy[k], gx[k]) * per_bin + 0.5;
     }
+    let per_cell = layout.samples.max(1);
     for (r, (mag, pos)) in mag[..n].chunks(cols.max(1)).zip(pos[..n].chunks(cols.max(1))).enumerate() {
-        let row = (first_row + r) / layout.samples * layout.cells_x;
-        // A cell's samples side by side: the cell from the chunk, not a division a sample.
-        let per_cell = layout.samples.max(1);
-        for (c, (mag, pos)) in mag.chunks(per_cell).zip(pos.chunks(per_cell)).enumerate() {
-            let base = (row + c) * bins;
-            let cell = &mut out[base..base + bins];
-            for (&m, &p) in mag.iter().zip(pos) {
-                // Through i32: the same whole part (p is finite and small), one instruction.
-                let t = (p as i32 as usize).min(bins);
-                let frac = p - t as f32;
-                let lo = if t == 0 { bins - 1 } else { t - 1 };
-                let hi = if t >= bins { 0 } else { t };
-                cell[lo] += m * (1.0 - frac);
-                cell[hi] += m * frac;
+        // A cell's samples side by side: the cell moves on every `per_cell` samples, counted
+        // down (a chunk iterator a cell cost more than the binning).
+        let mut base = (first_row + r) / layout.samples * layout.cells_x * bins;
+        let mut left = per_cell;
+        for (&m, &p) in mag.iter().zip(pos) {
+            if left == 0 {
+                base += bins;
+                left = per_cell;
             }
+            left -= 1;
+            // Through i32 both ways: the same whole part (p is finite, small and positive), one
+            // instruction each (from and to a usize takes several).
+            let ti = (p as i32).min(bins as i32);
+            let frac = p - ti as f32;
+            let t = ti as usize;
+            let lo = if t == 0 { bins - 1 } else { t - 1 };
+            let hi = if t >= bins { 0 } else { t };
+            out[base + lo] += m * (1.0 - frac);
+            out[base + hi] += m * frac;
         }
     }
 }

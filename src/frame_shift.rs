@@ -153,14 +153,17 @@ impl Level {
     /// Half the size, each pixel the mean of a 2 x 2 block, background where all four are.
     fn half(&self) -> Level {
         let (w, h) = ((self.w / 2).max(1), (self.h / 2).max(1));
-        let at = |x: usize, y: usize| y.min(self.h - 1) * self.w + x.min(self.w - 1);
-        let blocks = || {
-            (0..h).flat_map(|j| {
-                (0..w).map(move |i| [(2 * i, 2 * j), (2 * i + 1, 2 * j), (2 * i, 2 * j + 1), (2 * i + 1, 2 * j + 1)])
-            })
-        };
-        let px = blocks().map(|b| b.iter().map(|&(x, y)| self.px[at(x, y)]).sum::<f32>() / 4.0).collect();
-        let background = blocks().map(|b| b.iter().all(|&(x, y)| self.background[at(x, y)])).collect();
+        let (mut px, mut background) = (Vec::with_capacity(w * h), Vec::with_capacity(w * h));
+        for j in 0..h {
+            // The block's two rows and, below, two columns (the last clamped to the picture).
+            let (r0, r1) = (2 * j * self.w, (2 * j + 1).min(self.h - 1) * self.w);
+            for i in 0..w {
+                let (c0, c1) = (2 * i, (2 * i + 1).min(self.w - 1));
+                let k = [r0 + c0, r0 + c1, r1 + c0, r1 + c1];
+                px.push((self.px[k[0]] + self.px[k[1]] + self.px[k[2]] + self.px[k[3]]) / 4.0);
+                background.push(k.iter().all(|&k| self.background[k]));
+            }
+        }
         Level::with(w, h, self.scale * 2.0, px, background)
     }
 
@@ -244,17 +247,18 @@ impl Level {
             .collect();
         for _ in 0..REFINE_STEPS {
             residuals.clear();
-            // Each column's and row's offset from the centre and where it samples this picture.
+            // Each column's and row's offset from the centre, scaled back to this picture, and
+            // where it samples this picture.
             let cols: Vec<(f64, Option<Tap>)> = (0..w)
                 .map(|x| {
-                    let rx = x as f64 - cx;
-                    (rx, tap(cx + (rx - fx) / s, self.w))
+                    let rx = (x as f64 - cx - fx) / s;
+                    (rx, tap(cx + rx, self.w))
                 })
                 .collect();
             let rows: Vec<(f64, Option<Tap>)> = (0..next.h)
                 .map(|y| {
-                    let ry = y as f64 - cy;
-                    (ry, tap(cy + (ry - fy) / s, self.h))
+                    let ry = (y as f64 - cy - fy) / s;
+                    (ry, tap(cy + ry, self.h))
                 })
                 .collect();
             let mut upper = [0.0f64; 10];
@@ -275,7 +279,7 @@ impl Level {
                 // content outwards, so the residual gain prev(..) - next(x) falls by the
                 // gradient times the step (for the scale, times the distance from c); a
                 // larger gain raises it by prev's value.
-                let j = [gx, gy, gx * (rx - fx) / s + gy * (ry - fy) / s, -p as f64];
+                let j = [gx, gy, gx * rx + gy * ry, -p as f64];
                 g += nalgebra::Vector4::from(j) * e;
                 let mut n = 0;
                 for a in 0..4 {
