@@ -245,7 +245,7 @@ impl Level {
                 m[k] && m[k - 1] && m[k + 1] && m[k - w] && m[k + w]
             })
             .collect();
-        for _ in 0..REFINE_STEPS {
+        for round in 0..REFINE_STEPS {
             residuals.clear();
             // Each column's and row's offset from the centre, scaled back to this picture, and
             // where it samples this picture.
@@ -293,6 +293,15 @@ impl Level {
             const AT: [[usize; 4]; 4] = [[0, 1, 2, 3], [1, 4, 5, 6], [2, 5, 7, 8], [3, 6, 8, 9]];
             let h = nalgebra::Matrix4::<f64>::from_fn(|a, b| upper[AT[a][b]]);
             let step = solve4(&h, &g)?;
+            fx += step[0].clamp(-1.0, 1.0);
+            fy += step[1].clamp(-1.0, 1.0);
+            s *= 1.0 + step[2].clamp(-MAX_SCALE_STEP, MAX_SCALE_STEP);
+            gain = (gain + step[3]).clamp(0.5, 2.0);
+            let converged =
+                step[0].abs() < 0.01 && step[1].abs() < 0.01 && step[2].abs() < 1e-4 && step[3].abs() < 1e-3;
+            if converged || round + 1 == REFINE_STEPS {
+                break;
+            }
             // The next step counts only pixels that fit about as well as most do (within five
             // robust standard deviations, wide enough to keep a zoom's edges before its fit
             // has converged): a shadow's edge crossing the frame moves on its own, and its
@@ -301,13 +310,6 @@ impl Level {
                 let mid = residuals.len() / 2;
                 let (_, median, _) = residuals.select_nth_unstable_by(mid, f64::total_cmp);
                 cut = (5.0 * 1.4826 * *median).clamp(2.0, TRUNCATE as f64);
-            }
-            fx += step[0].clamp(-1.0, 1.0);
-            fy += step[1].clamp(-1.0, 1.0);
-            s *= 1.0 + step[2].clamp(-MAX_SCALE_STEP, MAX_SCALE_STEP);
-            gain = (gain + step[3]).clamp(0.5, 2.0);
-            if step[0].abs() < 0.01 && step[1].abs() < 0.01 && step[2].abs() < 1e-4 && step[3].abs() < 1e-3 {
-                break;
             }
         }
         ((s - 1.0).abs() <= MAX_SCALE_STEP).then_some((s, fx, fy))
