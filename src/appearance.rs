@@ -223,10 +223,10 @@ pub fn hog_patch(patch: &mut Patch<'_>, b: &Bbox, layout: &HogLayout, out: &mut 
     let (gxs, rest) = s.grad.split_at_mut(n);
     let (gys, rest) = rest.split_at_mut(n);
     let (mag, pos) = rest.split_at_mut(n);
-    for (j, r) in s.rows.iter().enumerate() {
-        for (i, c) in s.cols.iter().enumerate() {
-            gxs[j * gx + i] = d[r[1] + c[2]] - d[r[1] + c[0]];
-            gys[j * gx + i] = d[r[2] + c[1]] - d[r[0] + c[1]];
+    for ((gxr, gyr), r) in gxs.chunks_exact_mut(gx).zip(gys.chunks_exact_mut(gx)).zip(&s.rows) {
+        for ((x, y), c) in gxr.iter_mut().zip(gyr.iter_mut()).zip(&s.cols) {
+            *x = d[r[1] + c[2]] - d[r[1] + c[0]];
+            *y = d[r[2] + c[1]] - d[r[0] + c[1]];
         }
     }
     accumulate(out, layout, 0, gx, gxs, gys, mag, pos);
