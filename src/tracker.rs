@@ -1041,12 +1041,17 @@ mod tests {
         Detection { bbox: Bbox::from_tlwh(x, y, 20.0, 40.0), score: 0.9, class_id: 1 }
     }
 
+    /// A w x h RGB frame of random texture, where every box has a look of its own.
+    fn noise(w: usize, h: usize) -> Vec<u8> {
+        let mut r = Stream::keyed(3, 0, 0, 0);
+        (0..w * h * 3).map(|_| r.below(256) as u8).collect()
+    }
+
     #[test]
     fn appearance_only_where_a_target_needs_it() {
         // A textured frame, two targets side by side and one on its own.
         let (w, h) = (240usize, 100usize);
-        let mut r = Stream::keyed(3, 0, 0, 0);
-        let buf: Vec<u8> = (0..w * h * 3).map(|_| r.below(256) as u8).collect();
+        let buf = noise(w, h);
         let img = ImageView::new(&buf, w, h, w * 3, crate::PixelFormat::Rgb8).unwrap();
         let all = [det(20.0, 20.0), det(35.0, 20.0), det(180.0, 20.0)];
         let mut tr = Tracker::new(Params::default(), 1).unwrap();
@@ -1068,8 +1073,7 @@ mod tests {
         // A lost, confirmed track whose template is the look of a free detection, predicted
         // within reach of it: inside the image it is re-identified, past the edge it is not.
         let (w, h) = (240usize, 100usize);
-        let mut r = Stream::keyed(3, 0, 0, 0);
-        let buf: Vec<u8> = (0..w * h * 3).map(|_| r.below(256) as u8).collect();
+        let buf = noise(w, h);
         let img = ImageView::new(&buf, w, h, w * 3, crate::PixelFormat::Rgb8).unwrap();
         let p = Params::default();
         let d = det(200.0, 30.0);
