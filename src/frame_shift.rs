@@ -205,11 +205,12 @@ impl Level {
         (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
     }
 
-    /// Bilinear value at the taps `tx`, `ty` (see [`tap`]), `None` off the background.
-    fn sample(&self, tx: Tap, ty: Tap) -> Option<f32> {
+    /// Bilinear value at the taps `tx`, `ty` (see [`tap`]), `None` off the background
+    /// (`quad`: where all four pixels it reads are background).
+    fn sample(&self, quad: &[bool], tx: Tap, ty: Tap) -> Option<f32> {
         let ((x0, x1, ax), (y0, y1, ay)) = (tx, ty);
         let at = |i: usize, j: usize| j * self.w + i;
-        if ![at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)].iter().all(|&k| self.background[k]) {
+        if !quad[at(x0, y0)] {
             return None;
         }
         let top = self.px[at(x0, y0)] * (1.0 - ax) + self.px[at(x1, y0)] * ax;
@@ -235,16 +236,35 @@ impl Level {
         let (mut s, mut fx, mut fy, mut gain) = (1.0f64, dx, dy, 1.0f64);
         let mut cut = TRUNCATE as f64;
         let mut residuals = Vec::new();
+        // Whether the four pixels a bilinear sample at (x, y) reads are all background (the
+        // last column and row read themselves again, as [`tap`] clamps them).
+        let (pw, ph, pm) = (self.w, self.h, &self.background);
+        let mut quad = Vec::with_capacity(pw * ph);
+        for y in 0..ph {
+            let (r0, r1) = (y * pw, (y + 1).min(ph - 1) * pw);
+            quad.extend((0..pw).map(|x| {
+                let x1 = (x + 1).min(pw - 1);
+                pm[r0 + x] && pm[r0 + x1] && pm[r1 + x] && pm[r1 + x1]
+            }));
+        }
         // The pixels of `next` whose gradient can be taken (background, as are their four
-        // neighbours), in row order: the same at every step.
-        let (w, m) = (next.w, &next.background);
-        let inner: Vec<(usize, usize)> = (1..next.h.saturating_sub(1))
-            .flat_map(|y| (1..w.saturating_sub(1)).map(move |x| (x, y)))
-            .filter(|&(x, y)| {
+        // neighbours), row by row, with that gradient and their value: the same at every step.
+        let (w, m, q) = (next.w, &next.background, &next.px);
+        let (mut inner, mut lines) = (Vec::new(), Vec::new());
+        for y in 1..next.h.saturating_sub(1) {
+            let start = inner.len();
+            for x in 1..w.saturating_sub(1) {
                 let k = y * w + x;
-                m[k] && m[k - 1] && m[k + 1] && m[k - w] && m[k + w]
-            })
-            .collect();
+                if m[k] && m[k - 1] && m[k + 1] && m[k - w] && m[k + w] {
+                    let gx = 0.5 * (q[k + 1] - q[k - 1]) as f64;
+                    let gy = 0.5 * (q[k + w] - q[k - w]) as f64;
+                    inner.push((x, q[k] as f64, gx, gy));
+                }
+            }
+            if inner.len() > start {
+                lines.push((y, start..inner.len()));
+            }
+        }
         for round in 0..REFINE_STEPS {
             residuals.clear();
             // Each column's and row's offset from the centre, scaled back to this picture, and
@@ -255,37 +275,31 @@ impl Level {
                     (rx, tap(cx + rx, self.w))
                 })
                 .collect();
-            let rows: Vec<(f64, Option<Tap>)> = (0..next.h)
-                .map(|y| {
-                    let ry = (y as f64 - cy - fy) / s;
-                    (ry, tap(cy + ry, self.h))
-                })
-                .collect();
             let mut upper = [0.0f64; 10];
             let mut g = nalgebra::Vector4::<f64>::zeros();
-            for &(x, y) in &inner {
-                let ((rx, tx), (ry, ty)) = (cols[x], rows[y]);
-                let (Some(tx), Some(ty)) = (tx, ty) else { continue };
-                let Some(p) = self.sample(tx, ty) else { continue };
-                let k = y * w + x;
-                let e = gain * p as f64 - next.px[k] as f64;
-                if e.abs() > cut {
-                    continue;
-                }
-                residuals.push(e.abs());
-                let gx = 0.5 * (next.px[k + 1] - next.px[k - 1]) as f64;
-                let gy = 0.5 * (next.px[k + w] - next.px[k - w]) as f64;
-                // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
-                // content outwards, so the residual gain prev(..) - next(x) falls by the
-                // gradient times the step (for the scale, times the distance from c); a
-                // larger gain raises it by prev's value.
-                let j = [gx, gy, gx * rx + gy * ry, -p as f64];
-                g += nalgebra::Vector4::from(j) * e;
-                let mut n = 0;
-                for a in 0..4 {
-                    for b in a..4 {
-                        upper[n] += j[a] * j[b];
-                        n += 1;
+            for (y, span) in &lines {
+                let ry = (*y as f64 - cy - fy) / s;
+                let Some(ty) = tap(cy + ry, self.h) else { continue };
+                for &(x, value, gx, gy) in &inner[span.clone()] {
+                    let (rx, Some(tx)) = cols[x] else { continue };
+                    let Some(p) = self.sample(&quad, tx, ty) else { continue };
+                    let e = gain * p as f64 - value;
+                    if e.abs() > cut {
+                        continue;
+                    }
+                    residuals.push(e.abs());
+                    // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
+                    // content outwards, so the residual gain prev(..) - next(x) falls by the
+                    // gradient times the step (for the scale, times the distance from c); a
+                    // larger gain raises it by prev's value.
+                    let j = [gx, gy, gx * rx + gy * ry, -p as f64];
+                    g += nalgebra::Vector4::from(j) * e;
+                    let mut n = 0;
+                    for a in 0..4 {
+                        for b in a..4 {
+                            upper[n] += j[a] * j[b];
+                            n += 1;
+                        }
                     }
                 }
             }
