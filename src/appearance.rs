@@ -222,14 +222,15 @@ pub fn hog_patch(patch: &mut Patch<'_>, b: &Bbox, layout: &HogLayout, out: &mut 
     s.grad.resize(4 * n, 0.0);
     let (gxs, rest) = s.grad.split_at_mut(n);
     let (gys, rest) = rest.split_at_mut(n);
-    let (mag, pos) = rest.split_at_mut(n);
+    let (w_lo, w_hi) = rest.split_at_mut(n);
+    s.lo.resize(n, 0);
     for ((gxr, gyr), r) in gxs.chunks_exact_mut(gx).zip(gys.chunks_exact_mut(gx)).zip(&s.rows) {
         for ((x, y), c) in gxr.iter_mut().zip(gyr.iter_mut()).zip(&s.cols) {
             *x = d[r[1] + c[2]] - d[r[1] + c[0]];
             *y = d[r[2] + c[1]] - d[r[0] + c[1]];
         }
     }
-    accumulate(out, layout, 0, gx, gxs, gys, mag, pos);
+    accumulate(out, layout, 0, gx, gxs, gys, w_lo, w_hi, &mut s.lo);
     patch.scratch = s;
     normalise(out);
 }
@@ -246,9 +247,10 @@ fn fast_floor(x: f64) -> f64 {
 }
 
 /// Adds grid rows of gradients (`gx`, `gy`: `cols` pairs a row, the first row being grid row
-/// `first_row`) to the histogram, each to its cell's two nearest orientation bins. Magnitudes
-/// and bin positions of all of them come first, in a loop without branches that the compiler
-/// vectorises; the scatter into the bins follows, row by row in the same order.
+/// `first_row`) to the histogram, each to its cell's two nearest orientation bins. The lower
+/// bin and both shares of every sample come first (into `lo`, `w_lo`, `w_hi`), in a loop
+/// without branches that the compiler vectorises; the scatter into the bins follows, row by
+/// row in the same order.
 #[allow(clippy::too_many_arguments)]
 fn accumulate(
     out: &mut [f32],
@@ -257,40 +259,59 @@ fn accumulate(
     cols: usize,
     gx: &[f32],
     gy: &[f32],
-    mag: &mut [f32],
-    pos: &mut [f32],
+    w_lo: &mut [f32],
+    w_hi: &mut [f32],
+    lo: &mut [u32],
 ) {
-    let n = gx.len().min(gy.len()).min(mag.len()).min(pos.len());
+    let n = gx.len().min(gy.len()).min(w_lo.len()).min(w_hi.len()).min(lo.len());
     let bins = layout.bins;
     let per_bin = layout.bins as f32 / std::f32::consts::PI;
     for k in 0..n {
-        mag[k] = (gx[k] * gx[k] + gy[k] * gy[k]).sqrt();
-        // Bin centres sit at (b + 0.5) bin widths; shifted by one bin, pos lies in
-        // [0.5, bins + 0.5), so truncation is floor.
-        pos[k] = unsigned_angle(gy[k], gx[k]) * per_bin + 0.5;
+        let m = (gx[k] * gx[k] + gy[k] * gy[k]).sqrt();
+        // Bin centres sit at (b + 0.5) bin widths; shifted by one bin, p lies in
+        // [0.5, bins + 0.5), and its floor is the bin above.
+        let p = unsigned_angle(gy[k], gx[k]) * per_bin + 0.5;
+        let t = floor_small(p).min(bins as i32);
+        let frac = p - t as f32;
+        // The bin below and, one up (wrapping), the bin above.
+        lo[k] = if t == 0 { bins as u32 - 1 } else { t as u32 - 1 };
+        w_lo[k] = m * (1.0 - frac);
+        w_hi[k] = m * frac;
     }
     let per_cell = layout.samples.max(1);
-    for (r, (mag, pos)) in mag[..n].chunks(cols.max(1)).zip(pos[..n].chunks(cols.max(1))).enumerate() {
+    let step = cols.max(1);
+    let rows = lo[..n].chunks(step).zip(w_lo[..n].chunks(step)).zip(w_hi[..n].chunks(step));
+    for (r, ((lo, w_lo), w_hi)) in rows.enumerate() {
         // A cell's samples side by side: the cell moves on every `per_cell` samples, counted
         // down (a chunk iterator a cell cost more than the binning).
         let mut base = (first_row + r) / layout.samples * layout.cells_x * bins;
         let mut left = per_cell;
-        for (&m, &p) in mag.iter().zip(pos) {
+        for ((&l, &a), &b) in lo.iter().zip(w_lo).zip(w_hi) {
             if left == 0 {
                 base += bins;
                 left = per_cell;
             }
             left -= 1;
-            // Through i32 both ways: the same whole part (p is finite, small and positive), one
-            // instruction each (from and to a usize takes several).
-            let ti = (p as i32).min(bins as i32);
-            let frac = p - ti as f32;
-            let t = ti as usize;
-            let lo = if t == 0 { bins - 1 } else { t - 1 };
-            let hi = if t >= bins { 0 } else { t };
-            out[base + lo] += m * (1.0 - frac);
-            out[base + hi] += m * frac;
+            let l = l as usize;
+            let h = if l + 1 == bins { 0 } else { l + 1 };
+            out[base + l] += a;
+            out[base + h] += b;
         }
+    }
+}
+
+/// floor(x) for 0 <= x < 2^22, in float and integer steps that vectorise (`x as i32`
+/// saturates, which the compiler does one lane at a time): adding 2^23 rounds x to a whole
+/// number, held in the low bits of the sum, which is one too many where it rounded up.
+#[inline]
+fn floor_small(x: f32) -> i32 {
+    const BIG: f32 = 8_388_608.0; // 2^23
+    let y = x + BIG;
+    let r = y.to_bits() as i32 - BIG.to_bits() as i32;
+    if y - BIG > x {
+        r - 1
+    } else {
+        r
     }
 }
 
@@ -328,13 +349,15 @@ pub struct Patch<'a> {
     scratch: HogScratch,
 }
 
-/// A box's sample grid in patch columns and rows, and its samples' gradients, magnitudes and
-/// bin positions.
+/// A box's sample grid in patch columns and rows, and its samples' gradients, shares of
+/// their two bins and lower bins.
 #[derive(Debug, Clone, Default)]
 struct HogScratch {
     cols: Vec<[usize; 3]>,
     rows: Vec<[usize; 3]>,
     grad: Vec<f32>,
+    /// Each sample's lower orientation bin.
+    lo: Vec<u32>,
 }
 
 /// Largest patch side in grid cells; a larger region is sampled more coarsely.
@@ -481,7 +504,7 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
     out.resize(layout.len(), 0.0);
     let g = Grid::new(b, layout);
     let gx = g.gx.min(256);
-    let (mut gxs, mut gys, mut tmp) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2]);
+    let (mut gxs, mut gys, mut tmp, mut lo) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [0u32; 256]);
     for j in 0..g.gy {
         let y = g.y(j);
         for i in 0..gx {
@@ -489,8 +512,8 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
             gxs[i] = luma(x + g.dx, y) - luma(x - g.dx, y);
             gys[i] = luma(x, y + g.dy) - luma(x, y - g.dy);
         }
-        let [mag, pos] = &mut tmp;
-        accumulate(out, layout, j, gx, &gxs[..gx], &gys[..gx], mag, pos);
+        let [w_lo, w_hi] = &mut tmp;
+        accumulate(out, layout, j, gx, &gxs[..gx], &gys[..gx], w_lo, w_hi, &mut lo);
     }
     normalise(out);
 }
@@ -660,6 +683,17 @@ mod tests {
             let d = (got - want).abs();
             let d = d.min(std::f32::consts::PI - d);
             assert!(d < 0.006, "angle {t}: got {got} want {want}");
+        }
+    }
+
+    #[test]
+    fn small_floor_is_floor() {
+        // Whole numbers, halves (where rounding goes to even) and the values either side.
+        for i in 0..4000 {
+            let x = i as f32 / 8.0;
+            for x in [x, f32::from_bits(x.to_bits() + 1), f32::from_bits(x.to_bits().saturating_sub(1))] {
+                assert_eq!(floor_small(x), x.floor() as i32, "{x}");
+            }
         }
     }
 
