@@ -223,14 +223,20 @@ pub fn hog_patch(patch: &mut Patch<'_>, b: &Bbox, layout: &HogLayout, out: &mut 
     let (gxs, rest) = s.grad.split_at_mut(n);
     let (gys, rest) = rest.split_at_mut(n);
     let (w_lo, w_hi) = rest.split_at_mut(n);
-    s.lo.resize(n, 0);
+    s.at.resize(2 * n, 0);
+    let (at_lo, at_hi) = s.at.split_at_mut(n);
+    // The samples' cells depend only on the layout: kept from box to box.
+    if s.cells_of != Some((*layout, gx, gy)) {
+        cell_offsets(layout, 0..gy, gx, &mut s.cell);
+        s.cells_of = Some((*layout, gx, gy));
+    }
     for ((gxr, gyr), r) in gxs.chunks_exact_mut(gx).zip(gys.chunks_exact_mut(gx)).zip(&s.rows) {
         for ((x, y), c) in gxr.iter_mut().zip(gyr.iter_mut()).zip(&s.cols) {
             *x = d[r[1] + c[2]] - d[r[1] + c[0]];
             *y = d[r[2] + c[1]] - d[r[0] + c[1]];
         }
     }
-    accumulate(out, layout, 0, gx, gxs, gys, w_lo, w_hi, &mut s.lo);
+    accumulate(out, layout, &s.cell, gxs, gys, w_lo, w_hi, at_lo, at_hi);
     patch.scratch = s;
     normalise(out);
 }
@@ -246,25 +252,46 @@ fn fast_floor(x: f64) -> f64 {
     }
 }
 
-/// Adds grid rows of gradients (`gx`, `gy`: `cols` pairs a row, the first row being grid row
-/// `first_row`) to the histogram, each to its cell's two nearest orientation bins. The lower
-/// bin and both shares of every sample come first (into `lo`, `w_lo`, `w_hi`), in a loop
-/// without branches that the compiler vectorises; the scatter into the bins follows, row by
-/// row in the same order.
+/// The histogram offset of every sample of grid rows `rows` (`cols` samples a row): the first
+/// bin of its cell.
+fn cell_offsets(layout: &HogLayout, rows: std::ops::Range<usize>, cols: usize, out: &mut Vec<u32>) {
+    let (bins, per_cell) = (layout.bins, layout.samples.max(1));
+    out.clear();
+    for r in rows {
+        // The cell moves on every `per_cell` samples, counted down.
+        let mut base = r / per_cell * layout.cells_x * bins;
+        let mut left = per_cell;
+        for _ in 0..cols {
+            if left == 0 {
+                base += bins;
+                left = per_cell;
+            }
+            left -= 1;
+            out.push(base as u32);
+        }
+    }
+}
+
+/// Adds gradients (`gx`, `gy`, the sample at `cell` offsets of the histogram) to the
+/// histogram, each to its cell's two nearest orientation bins. Both bins and both shares of
+/// every sample come first (into `at_lo`, `at_hi`, `w_lo`, `w_hi`), in a loop without
+/// branches that the compiler vectorises; the scatter into the bins follows, in the same
+/// order.
 #[allow(clippy::too_many_arguments)]
 fn accumulate(
     out: &mut [f32],
     layout: &HogLayout,
-    first_row: usize,
-    cols: usize,
+    cell: &[u32],
     gx: &[f32],
     gy: &[f32],
     w_lo: &mut [f32],
     w_hi: &mut [f32],
-    lo: &mut [u32],
+    at_lo: &mut [u32],
+    at_hi: &mut [u32],
 ) {
-    let n = gx.len().min(gy.len()).min(w_lo.len()).min(w_hi.len()).min(lo.len());
-    let bins = layout.bins;
+    let n = cell.len().min(gx.len()).min(gy.len()).min(w_lo.len()).min(w_hi.len());
+    let n = n.min(at_lo.len()).min(at_hi.len());
+    let bins = layout.bins as u32;
     let per_bin = layout.bins as f32 / std::f32::consts::PI;
     for k in 0..n {
         let m = (gx[k] * gx[k] + gy[k] * gy[k]).sqrt();
@@ -274,29 +301,16 @@ fn accumulate(
         let t = floor_small(p).min(bins as i32);
         let frac = p - t as f32;
         // The bin below and, one up (wrapping), the bin above.
-        lo[k] = if t == 0 { bins as u32 - 1 } else { t as u32 - 1 };
+        let lo = if t == 0 { bins - 1 } else { t as u32 - 1 };
+        let hi = if lo + 1 == bins { 0 } else { lo + 1 };
+        at_lo[k] = cell[k] + lo;
+        at_hi[k] = cell[k] + hi;
         w_lo[k] = m * (1.0 - frac);
         w_hi[k] = m * frac;
     }
-    let per_cell = layout.samples.max(1);
-    let step = cols.max(1);
-    let rows = lo[..n].chunks(step).zip(w_lo[..n].chunks(step)).zip(w_hi[..n].chunks(step));
-    for (r, ((lo, w_lo), w_hi)) in rows.enumerate() {
-        // A cell's samples side by side: the cell moves on every `per_cell` samples, counted
-        // down (a chunk iterator a cell cost more than the binning).
-        let mut base = (first_row + r) / layout.samples * layout.cells_x * bins;
-        let mut left = per_cell;
-        for ((&l, &a), &b) in lo.iter().zip(w_lo).zip(w_hi) {
-            if left == 0 {
-                base += bins;
-                left = per_cell;
-            }
-            left -= 1;
-            let l = l as usize;
-            let h = if l + 1 == bins { 0 } else { l + 1 };
-            out[base + l] += a;
-            out[base + h] += b;
-        }
+    for k in 0..n {
+        out[at_lo[k] as usize] += w_lo[k];
+        out[at_hi[k] as usize] += w_hi[k];
     }
 }
 
@@ -349,15 +363,18 @@ pub struct Patch<'a> {
     scratch: HogScratch,
 }
 
-/// A box's sample grid in patch columns and rows, and its samples' gradients, shares of
-/// their two bins and lower bins.
+/// A box's sample grid in patch columns and rows, and its samples' gradients, cells, bins and
+/// shares of them.
 #[derive(Debug, Clone, Default)]
 struct HogScratch {
     cols: Vec<[usize; 3]>,
     rows: Vec<[usize; 3]>,
     grad: Vec<f32>,
-    /// Each sample's lower orientation bin.
-    lo: Vec<u32>,
+    /// Each sample's two bins in the histogram.
+    at: Vec<u32>,
+    /// Each sample's cell ([`cell_offsets`]), and the layout and grid they are for.
+    cell: Vec<u32>,
+    cells_of: Option<(HogLayout, usize, usize)>,
 }
 
 /// Largest patch side in grid cells; a larger region is sampled more coarsely.
@@ -504,7 +521,8 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
     out.resize(layout.len(), 0.0);
     let g = Grid::new(b, layout);
     let gx = g.gx.min(256);
-    let (mut gxs, mut gys, mut tmp, mut lo) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [0u32; 256]);
+    let (mut gxs, mut gys, mut tmp, mut at) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [[0u32; 256]; 2]);
+    let mut cell = Vec::with_capacity(gx);
     for j in 0..g.gy {
         let y = g.y(j);
         for i in 0..gx {
@@ -513,7 +531,9 @@ fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &
             gys[i] = luma(x, y + g.dy) - luma(x, y - g.dy);
         }
         let [w_lo, w_hi] = &mut tmp;
-        accumulate(out, layout, j, gx, &gxs[..gx], &gys[..gx], w_lo, w_hi, &mut lo);
+        let [at_lo, at_hi] = &mut at;
+        cell_offsets(layout, j..j + 1, gx, &mut cell);
+        accumulate(out, layout, &cell, &gxs[..gx], &gys[..gx], w_lo, w_hi, at_lo, at_hi);
     }
     normalise(out);
 }
