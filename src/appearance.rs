@@ -252,6 +252,22 @@ fn fast_floor(x: f64) -> f64 {
     }
 }
 
+/// floor(x) clamped to 0..n (n > 0, NaN to 0): the value clamped first, then floored in float
+/// steps (adding 2^52 rounds it to a whole number held in the sum's low bits, one too many
+/// where it rounded up), which cost a third of the saturating casts of `x as isize`.
+#[inline]
+fn floor_within(x: f64, n: usize) -> usize {
+    const BIG: f64 = 4_503_599_627_370_496.0; // 2^52
+    let x = x.max(0.0).min((n - 1) as f64);
+    let y = x + BIG;
+    let r = (y.to_bits() - BIG.to_bits()) as usize;
+    if y - BIG > x {
+        r - 1
+    } else {
+        r
+    }
+}
+
 /// The histogram offset of every sample of grid rows `rows` (`cols` samples a row): the first
 /// bin of its cell.
 fn cell_offsets(layout: &HogLayout, rows: std::ops::Range<usize>, cols: usize, out: &mut Vec<u32>) {
@@ -456,13 +472,13 @@ impl<'a> Patch<'a> {
     /// Patch column of image x: the nearest grid cell, clamped to the patch.
     #[inline]
     fn col(&self, x: f64) -> usize {
-        (fast_floor((x - self.x0) / self.step) as isize).clamp(0, self.w as isize - 1) as usize
+        floor_within((x - self.x0) / self.step, self.w)
     }
 
     /// Patch row of image y, clamped.
     #[inline]
     fn row(&self, y: f64) -> usize {
-        (fast_floor((y - self.y0) / self.step) as isize).clamp(0, self.h as isize - 1) as usize
+        floor_within((y - self.y0) / self.step, self.h)
     }
 }
 
@@ -713,6 +729,17 @@ mod tests {
             let x = i as f32 / 8.0;
             for x in [x, f32::from_bits(x.to_bits() + 1), f32::from_bits(x.to_bits().saturating_sub(1))] {
                 assert_eq!(floor_small(x), x.floor() as i32, "{x}");
+            }
+        }
+    }
+
+    #[test]
+    fn clamped_floor_is_floor() {
+        for i in -400..4000 {
+            let x = i as f64 / 8.0;
+            for x in [x, x + 1e-9, x - 1e-9, f64::NAN, 1e300, -1e300] {
+                let want = if x.is_nan() { 0 } else { (x.floor().max(0.0) as usize).min(99) };
+                assert_eq!(floor_within(x, 100), want, "{x}");
             }
         }
     }
