@@ -25,12 +25,14 @@ pub mod association;
 pub mod camera;
 pub mod choice;
 pub mod eval;
+pub mod fanout;
 pub mod fitness;
 pub mod frame_shift;
 pub mod geometry;
 pub mod jitter;
 pub mod mot;
 pub mod motion;
+mod neighbours;
 pub mod params;
 pub mod pso;
 pub mod rng;
@@ -41,10 +43,9 @@ pub mod tracker;
 
 pub use appearance::{ImageView, PixelFormat};
 pub use choice::UnknownChoice;
+pub use fanout::{Fanout, Pool, Sequential, Threads};
 pub use geometry::{Bbox, State};
 pub use params::{ParamError, Params, Variant};
 pub use trace::{Trace, TrackTrace};
 pub use track::TrackState;
-pub use tracker::{
-    Detection, Fanout, FrameInput, Pool, Prepared, Sequential, StepOutput, Threads, TrackOutput, Tracker,
-};
+pub use tracker::{Detection, FrameInput, Prepared, StepOutput, TrackOutput, Tracker};
