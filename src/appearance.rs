@@ -125,12 +125,9 @@ impl<'a> ImageView<'a> {
         }
     }
 
-    /// Luma at a pixel, coordinates clamped to the image.
+    /// Luma of the pixel at byte offset `i`.
     #[inline]
-    fn luma(&self, x: isize, y: isize) -> f32 {
-        let x = x.clamp(0, self.width as isize - 1) as usize;
-        let y = y.clamp(0, self.height as isize - 1) as usize;
-        let i = y * self.stride + x * self.format.bytes_per_pixel();
+    fn luma_at(&self, i: usize) -> f32 {
         match self.format {
             PixelFormat::Gray8 => self.data[i] as f32,
             PixelFormat::Rgb8 => luma3(self.data[i], self.data[i + 1], self.data[i + 2]),
@@ -188,7 +185,32 @@ impl HogLayout {
 /// unsigned orientation with linear interpolation, and the vector is L2-normalised. All entries
 /// are non-negative, so cosine similarity lies in [0, 1].
 pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
-    hog_with(|x, y| img.luma(x as isize, y as isize), b, layout, out)
+    out.clear();
+    out.resize(layout.len(), 0.0);
+    let g = Grid::new(b, layout);
+    let gx = g.gx.min(256);
+    // Each column's three taps (left, centre, right) as byte offsets in a row, and each row's
+    // three (above, centre, below) as row offsets, clamped to the image: worked out once per
+    // box, not at every sample.
+    let bpp = img.format.bytes_per_pixel();
+    let col = |x: f64| (x as isize).clamp(0, img.width as isize - 1) as usize * bpp;
+    let row = |y: f64| (y as isize).clamp(0, img.height as isize - 1) as usize * img.stride;
+    let cols: Vec<[usize; 3]> = (0..gx).map(|i| g.x(i)).map(|x| [col(x - g.dx), col(x), col(x + g.dx)]).collect();
+    let (mut gxs, mut gys, mut tmp, mut at) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [[0u32; 256]; 2]);
+    let mut cell = Vec::with_capacity(gx);
+    for j in 0..g.gy {
+        let y = g.y(j);
+        let r = [row(y - g.dy), row(y), row(y + g.dy)];
+        for (i, c) in cols.iter().enumerate() {
+            gxs[i] = img.luma_at(r[1] + c[2]) - img.luma_at(r[1] + c[0]);
+            gys[i] = img.luma_at(r[2] + c[1]) - img.luma_at(r[0] + c[1]);
+        }
+        let [w_lo, w_hi] = &mut tmp;
+        let [at_lo, at_hi] = &mut at;
+        cell_offsets(layout, j..j + 1, gx, &mut cell);
+        accumulate(out, layout, &cell, &gxs[..gx], &gys[..gx], w_lo, w_hi, at_lo, at_hi);
+    }
+    normalise(out);
 }
 
 /// [`hog`] read from a [`Patch`] instead of the frame. The grid positions are turned into
@@ -530,28 +552,6 @@ impl Grid {
     fn y(&self, j: usize) -> f64 {
         fast_floor(self.y0 + (j as f64 + 0.5) * self.sy)
     }
-}
-
-fn hog_with(luma: impl Fn(f64, f64) -> f32, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
-    out.clear();
-    out.resize(layout.len(), 0.0);
-    let g = Grid::new(b, layout);
-    let gx = g.gx.min(256);
-    let (mut gxs, mut gys, mut tmp, mut at) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [[0u32; 256]; 2]);
-    let mut cell = Vec::with_capacity(gx);
-    for j in 0..g.gy {
-        let y = g.y(j);
-        for i in 0..gx {
-            let x = g.x(i);
-            gxs[i] = luma(x + g.dx, y) - luma(x - g.dx, y);
-            gys[i] = luma(x, y + g.dy) - luma(x, y - g.dy);
-        }
-        let [w_lo, w_hi] = &mut tmp;
-        let [at_lo, at_hi] = &mut at;
-        cell_offsets(layout, j..j + 1, gx, &mut cell);
-        accumulate(out, layout, &cell, &gxs[..gx], &gys[..gx], w_lo, w_hi, at_lo, at_hi);
-    }
-    normalise(out);
 }
 
 /// Orientation of (gx, gy) folded to [0, pi), by a rational approximation of atan (error below
