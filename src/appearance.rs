@@ -193,8 +193,8 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
     // three (above, centre, below) as row offsets, clamped to the image: worked out once per
     // box, not at every sample.
     let bpp = img.format.bytes_per_pixel();
-    let col = |x: f64| (x as isize).clamp(0, img.width as isize - 1) as usize * bpp;
-    let row = |y: f64| (y as isize).clamp(0, img.height as isize - 1) as usize * img.stride;
+    let col = |x: f64| floor_within(x, img.width) * bpp;
+    let row = |y: f64| floor_within(y, img.height) * img.stride;
     let cols: Vec<[usize; 3]> = (0..gx).map(|i| g.x(i)).map(|x| [col(x - g.dx), col(x), col(x + g.dx)]).collect();
     let (mut gxs, mut gys, mut tmp, mut at) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [[0u32; 256]; 2]);
     let mut cell = Vec::with_capacity(gx);
@@ -432,14 +432,8 @@ impl<'a> Patch<'a> {
         let w = ((region.w / step).ceil() as usize).max(1);
         let h = ((region.h / step).ceil() as usize).max(1);
         let bpp = img.format.bytes_per_pixel();
-        let col_bytes = (0..w)
-            .map(|i| {
-                (fast_floor(x0 + (i as f64 + 0.5) * step) as isize).clamp(0, img.width as isize - 1) as usize * bpp
-            })
-            .collect();
-        let row_y = (0..h)
-            .map(|j| (fast_floor(y0 + (j as f64 + 0.5) * step) as isize).clamp(0, img.height as isize - 1) as usize)
-            .collect();
+        let col_bytes = (0..w).map(|i| floor_within(x0 + (i as f64 + 0.5) * step, img.width) * bpp).collect();
+        let row_y = (0..h).map(|j| floor_within(y0 + (j as f64 + 0.5) * step, img.height)).collect();
         Patch {
             img: *img,
             x0,
