@@ -197,8 +197,9 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
     let row = |y: f64| floor_within(y, img.height) * img.stride;
     let cols: Vec<[usize; 3]> = (0..gx).map(|i| g.x(i)).map(|x| [col(x - g.dx), col(x), col(x + g.dx)]).collect();
     let (mut gxs, mut gys, mut tmp, mut at) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [[0u32; 256]; 2]);
-    let mut cell = Vec::with_capacity(gx);
-    for j in 0..g.gy {
+    let mut cell = Vec::with_capacity(gx * g.gy);
+    cell_offsets(layout, 0..g.gy, gx, &mut cell);
+    for (j, cell) in cell.chunks_exact(gx.max(1)).enumerate() {
         let y = g.y(j);
         let r = [row(y - g.dy), row(y), row(y + g.dy)];
         for (i, c) in cols.iter().enumerate() {
@@ -207,8 +208,7 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
         }
         let [w_lo, w_hi] = &mut tmp;
         let [at_lo, at_hi] = &mut at;
-        cell_offsets(layout, j..j + 1, gx, &mut cell);
-        accumulate(out, layout, &cell, &gxs[..gx], &gys[..gx], w_lo, w_hi, at_lo, at_hi);
+        accumulate(out, layout, cell, &gxs[..gx], &gys[..gx], w_lo, w_hi, at_lo, at_hi);
     }
     normalise(out);
 }
