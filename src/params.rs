@@ -404,8 +404,9 @@ group! {
         /// -2.0; 3 52.54.
         min_hits: u32 = 2, Range::Count(0.0, 1e6);
         /// A weak track is reported for this many frames after its last match (longer when
-        /// its innovation is low, below). Reporting recovered tracks beyond this added false
-        /// positives with frames; 0 costs 3 mean HOTA (`prune.py`). Before the budget below:
+        /// its innovation is low, below, or while a frame vouches for it: recovered, eq. 25,
+        /// which with frames gains fresh sims about 1 HOTA, bench/README.md); 0 costs 3 mean
+        /// HOTA (`prune.py`). Before the budget below:
         /// 3 52.21; 8 53.09, but held out MOT17-05 (a moving camera) -0.7, TUD-Campus -1.2
         /// and TUD-Stadtmitte -0.7. With it (seeds 0-3, `--rates` too, against 53.14): 3
         /// 53.11, the sims -1.1 to -1.9 held out; 8 53.04, MOT17-05 -1.2.

@@ -207,8 +207,11 @@ impl Tracker {
                 // HoG only where a target needs it: appearance tells a target from the others
                 // near it and finds it again once missed; one matched last frame with no other
                 // within its diagonal is found by motion alone (fresh sims with frames: HOTA
-                // level, 11 % fewer instructions on the crowd; see bench/README.md).
-                template: t.template.as_deref().filter(|_| t.misses > 0 || starts[i] < starts[i + 1]),
+                // level, 11 % fewer instructions on the crowd; see bench/README.md). And only
+                // where the frame shows it: see `in_view`.
+                template: t.template.as_deref().filter(|_| {
+                    (t.misses > 0 || starts[i] < starts[i + 1]) && image.is_some_and(|img| in_view(&predicted[i], &img))
+                }),
                 image: image.as_ref(),
                 neighbours: if super_ { &flat[starts[i]..starts[i + 1]] } else { &[] },
                 eps_nei: t.bbox().diagonal(),
@@ -690,6 +693,18 @@ fn entrance_penalty(tracks: &mut [Track], (w, h): (f64, f64), p: &Params) {
     }
 }
 
+/// True when at least half of the box `x` lies inside the image: only then can its pixels
+/// vouch for a target. Beyond the border the HoG is taken from the clamped edge columns, which
+/// look like the template of a target that left: on fresh sims with frames, tracks of people
+/// who had walked out were recovered (eq. 25) there for 40 frames. Half is the natural line;
+/// a quarter and three quarters track within 0.04 HOTA of it, the whole box in view costs
+/// 0.5-1.5 (barn cows stand at the border).
+fn in_view(x: &State, image: &ImageView<'_>) -> bool {
+    let (w, h) = (image.width() as f64, image.height() as f64);
+    let b = Bbox::from_state(x);
+    b.intersection(&Bbox { u: w / 2.0, v: h / 2.0, w, h }) >= 0.5 * b.w * b.h
+}
+
 /// A new track from an unmatched confident detection (eq. 22, second line), with its template
 /// (the detection's HoG, when there is a frame).
 fn birth(uid: u64, d: &Detection, feat: Option<&[f32]>, p: &Params) -> Track {
@@ -705,8 +720,9 @@ impl crate::params::Output {
     /// once they have `min_hits` matches (or were reported before), new ones only in the first
     /// `min_hits` frames of a stream (`warmup`), weak ones that were reported before for up to
     /// `weak_frames` frames after their last match, or longer while their misses times their
-    /// innovation stay within `innovation`, and only while their innovation is within it (1
-    /// turns both off: every weak track up to `weak_frames`).
+    /// innovation stay within `innovation` or the frame vouches for them (recovered, eq. 25),
+    /// and only while their innovation is within it (1 turns the innovation's budget and gate
+    /// off: every weak track up to `weak_frames` or while recovered).
     fn reports(&self, t: &Track, warmup: bool) -> bool {
         match t.state {
             TrackState::Strong => t.hits >= self.min_hits || t.id.is_some(),
@@ -715,6 +731,7 @@ impl crate::params::Output {
                 t.id.is_some()
                     && t.innovation <= self.innovation
                     && (t.misses <= self.weak_frames
+                        || t.recovered
                         || (self.innovation < 1.0 && t.misses as f64 * t.innovation <= self.innovation))
             }
         }
