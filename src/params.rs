@@ -256,13 +256,12 @@ group! {
         /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
         /// similarity of non-negative HoG vectors is high even between unrelated textures, so
         /// 0.8 kept weak tracks alive on background (hundreds of false positives on the sim
-        /// scenes, before appearance was read only in view). Since a recovered track stays
-        /// reported, 0.85 against 0.9 (Super with frames, tracker seeds 0-3): sims 380-383
-        /// 84.19 -> 84.71 HOTA, `--hard` 320-323 82.94 -> 83.25, never-used 384-397 83.89 ->
-        /// 84.20 (Strengthen 83.94 -> 84.20), camera pan/shake/zoom 400-403 +0.56/+0.47/+0.63,
-        /// the demo's barn 83.96 -> 84.52; 0.8 on 380-383 84.74, its barns 0.2 lower; 0.95
-        /// 82.87.
-        rho_re: f64 = 0.85, Range::Unit;
+        /// scenes); 0.9 asks for f_s of about 0.8. 0.85 (Super with frames, tracker seeds 0-3):
+        /// look-alike sims 61-64 81.86 -> 82.54 HOTA, but never-used 85-88 only +0.21 and 81-84
+        /// +0.05, and the demo's barn miscounted in 2 s (0), so 0.9 stays. Since a recovered
+        /// track stays reported, 0.85 gains fresh sims 0.3-0.6, but a lost cow's track kept
+        /// young by it took two detections of another and miscounted the demo's barn again.
+        rho_re: f64 = 0.9, Range::Unit;
         /// How far a recovered weak track's state moves towards the swarm's global best: eq.
         /// 24's X^w = X_pred + follow_best * f_g^h (X_g - X_pred), taken only when f_g^h passes
         /// `rho_re`. 1 is the paper's rule; 0 keeps the state on the motion model's mean, and
@@ -666,7 +665,7 @@ mod tests {
         let back: Params = serde_json::from_value(serde_json::to_value(&p).unwrap()).unwrap();
         assert_eq!(back, p);
         let q: Params = serde_json::from_str(r#"{"weak": {"max_age": 30}}"#).unwrap();
-        assert_eq!((q.weak.max_age, q.weak.rho_re, q.variant), (30, 0.85, Variant::Super));
+        assert_eq!((q.weak.max_age, q.weak.rho_re, q.variant), (30, 0.9, Variant::Super));
         assert!(serde_json::from_str::<Params>(r#"{"weak": {"max_ag": 30}}"#).is_err());
     }
 
