@@ -4,7 +4,7 @@
 use crate::appearance::{cosine, hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_with, motion_cost_within, Pair};
 use crate::fanout::per_track_chunks;
-pub use crate::fanout::{Fanout, Pool, Sequential, Threads};
+use crate::fanout::{Fanout, Sequential};
 use crate::fitness::Neighbour;
 use crate::geometry::{median, order_by, Bbox, State};
 use crate::motion::{axis_scale, predict, sample};

@@ -194,7 +194,7 @@ fn the_trace_changes_no_track_and_covers_every_one() {
         let a = plain.step(&input);
         let live_before = traced.tracks().len();
         trace.clear();
-        let b = traced.step_traced(&input, None, &gentrack::tracker::Sequential, Some(&mut trace));
+        let b = traced.step_traced(&input, None, &gentrack::Sequential, Some(&mut trace));
         assert_eq!(a, b, "frame {}", k + 1);
         let born = trace.iter().filter(|r| r.predicted.is_none()).count();
         assert_eq!(trace.len(), live_before + born, "frame {}", k + 1);
