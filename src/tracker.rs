@@ -903,6 +903,27 @@ mod tests {
     }
 
     #[test]
+    fn appearance_is_read_only_where_half_the_box_is_in_view() {
+        let buf = vec![0u8; 100 * 50 * 3];
+        let img = ImageView::new(&buf, 100, 50, 300, crate::PixelFormat::Rgb8).unwrap();
+        // A 20 x 10 box with its centre at u: inside, a third out, half out, more than half out.
+        let at = |u: f64| in_view(&State::new(u, 25.0, 20.0, 10.0), &img);
+        assert!(at(50.0) && at(3.4) && at(100.0));
+        assert!(!at(-0.1) && !at(100.1) && !at(-30.0));
+        // A missed track whose prediction has mostly left the image gets no appearance evidence.
+        let mut tr = Tracker::new(Params::default(), 1).unwrap();
+        let d = Detection { bbox: Bbox::from_tlwh(80.0, 20.0, 20.0, 10.0), score: 0.9, class_id: 1 };
+        for f in 1..=3 {
+            tr.step(&FrameInput { frame: f, detections: &[d], image: Some(img), image_size: None });
+        }
+        tr.tracks[0].misses = 1;
+        let evidence = |tr: &Tracker| tr.prepare(4, Some(img), &Sequential).plans[0].evidence;
+        assert!(evidence(&tr));
+        tr.tracks[0].x[0] = 108.0;
+        assert!(!evidence(&tr));
+    }
+
+    #[test]
     fn a_track_gone_out_of_view_is_not_reidentified() {
         // A lost, confirmed track whose template is the look of a free detection, predicted
         // within reach of it: inside the image it is re-identified, past the edge it is not.
