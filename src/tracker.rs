@@ -903,6 +903,24 @@ mod tests {
     }
 
     #[test]
+    fn a_weak_track_the_frame_vouches_for_stays_reported() {
+        let out = Params::default().output;
+        let mut t = Track::new(1, &Bbox::from_tlwh(0.0, 0.0, 10.0, 20.0), 0.9, 1);
+        (t.id, t.state, t.innovation) = (Some(1), TrackState::Weak, out.innovation / 2.0);
+        // Past its frames and its innovation's budget, a weak track is no longer reported...
+        t.misses = out.weak_frames.max(3) + 1;
+        assert!(!out.reports(&t, false));
+        // ...unless the frame shows its target (recovered, eq. 25).
+        t.recovered = true;
+        assert!(out.reports(&t, false));
+        // A track never reported, or whose detections kept jumping, is not, recovered or not.
+        t.id = None;
+        assert!(!out.reports(&t, false));
+        (t.id, t.innovation) = (Some(1), out.innovation * 2.0);
+        assert!(!out.reports(&t, false));
+    }
+
+    #[test]
     fn appearance_is_read_only_where_half_the_box_is_in_view() {
         let buf = vec![0u8; 100 * 50 * 3];
         let img = ImageView::new(&buf, 100, 50, 300, crate::PixelFormat::Rgb8).unwrap();
