@@ -509,16 +509,17 @@ fn reidentify(
     if margin >= 1.0 {
         return;
     }
-    // A track whose prediction has left the image stands for a target that walked out of view:
-    // a detection inside is someone else.
+    // A track whose predicted centre has left the image stands for a target that walked out of
+    // view: a detection inside is someone else. (The centre, not half the box as `in_view`
+    // asks of appearance.)
     let (w, h) = (img.width() as f64, img.height() as f64);
-    let in_view = |x: &State| (0.0..=w).contains(&x[0]) && (0.0..=h).contains(&x[1]);
+    let centre_inside = |x: &State| (0.0..=w).contains(&x[0]) && (0.0..=h).contains(&x[1]);
     let lost: Vec<usize> = (0..tracks.len())
         .filter(|&i| {
             assoc.matched[i].is_none()
                 && tracks[i].hits >= p.output.min_hits
                 && tracks[i].template.is_some()
-                && in_view(&predicted[i])
+                && centre_inside(&predicted[i])
         })
         .collect();
     let free: Vec<usize> =
