@@ -5,6 +5,10 @@ scenes as `mean [min, max]` over the tracker seeds (the seed spread).
 
 usage: bench/scripts/frames.py [--scenes crowd:31,barn:31] [--seeds 4] [--variants ...]
                                [--set name=value ...] [--preset paper] [--sim-args=--hard]
+                               [--json FILE]
+
+`--json FILE` also writes every run's HOTA (variant, frames yes/no, tracker seed, scene), for
+comparing two settings scene by scene.
 
 Scene seeds are the renderer's; pick ones not used for choosing a parameter when judging it.
 """
@@ -54,6 +58,7 @@ def main():
     ap.add_argument('--sim-args', default='', help="extra `gentrack sim` arguments, e.g. --sim-args=--hard (or \"--alike --posts\")")
     ap.add_argument('--cache', default=os.path.join(tempfile.gettempdir(), 'gentrack-frames'))
     ap.add_argument('--jobs', type=int, default=os.cpu_count() or 2)
+    ap.add_argument('--json', help='also write every run as JSON here')
     a = ap.parse_args()
     os.makedirs(a.cache, exist_ok=True)
     extra = a.sim_args.split()
@@ -68,6 +73,10 @@ def main():
                     for d in dirs:
                         jobs[(v, m, s, d)] = ex.submit(hota, d, v, s, m == 'yes', a.set, a.preset, tmp)
     r = {k: f.result() for k, f in jobs.items()}
+    if a.json:
+        with open(a.json, 'w') as f:
+            json.dump([{'variant': v, 'frames': m, 'seed': s, 'scene': os.path.basename(d), 'hota': h}
+                       for (v, m, s, d), h in r.items()], f, indent=1)
     kinds = sorted({os.path.basename(d).split('-')[0] for d in dirs})
     head = [f'{k} {m}' for m in a.modes.split(',') for k in kinds + ['all']]
     print('| variant | ' + ' | '.join(h.replace(' no', ' without frames').replace(' yes', ' with frames')
