@@ -50,7 +50,7 @@ for cam in a.cameras.split(','):
     dirs = [frames.render(a.cache, sc, int(sd), a.frames, ['--camera', cam]) for sc, sd in
             (s.split(':') for s in a.scenes.split(','))]
     with cf.ThreadPoolExecutor(os.cpu_count() or 2) as ex:
-        jobs = {(m, s, d): ex.submit(frames.hota, d, a.variant, s, fr, a.set + sets, tmp)
+        jobs = {(m, s, d): ex.submit(frames.hota, d, a.variant, s, fr, a.set + sets, 'default', tmp)
                 for m, fr, sets in MODES for s in range(a.seeds) for d in dirs}
         peers = {(d, p): ex.submit(peer, d, p) for d in dirs for p in PEERS} if a.peers else {}
         r = {k: f.result() for k, f in jobs.items()}
