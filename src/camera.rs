@@ -25,6 +25,8 @@
 //!
 //! With a frame, the tracker first moves everything by the shift read from the pixels
 //! (`frame_shift`), and this estimate then fits what that leaves (a zoom, or no frame at all).
+//! What both leave, a pan speeding up or slowing down by less than the deadband a frame,
+//! [`Drift`] finds after association from how the tracks' predictions keep missing.
 
 use crate::geometry::{median, Bbox, State};
 
@@ -226,6 +228,49 @@ fn fit(pairs: &[(Bbox, Bbox)]) -> Warp {
     Warp { s, du: du - s * pu, dv: dv - s * pv }
 }
 
+/// What the confident tracks' predictions keep missing in one direction, in one axis at a
+/// time. A track's velocity is measured over `velocity.window` frames, so while a camera's pan
+/// speeds up or slows down every prediction lags behind it alike, by a pixel or two a frame,
+/// too little for [`estimate`]'s deadband; a hidden target's track then falls behind by that
+/// much every frame (MOT17-02 panned a tenth of the width each way: weak boxes off by half a
+/// width after ten frames hidden, a tenth with the pan undone; bench/README.md). Targets speed
+/// up and slow down on their own, but rarely all one way for long: on every still-camera run
+/// of the suite the median miss never stayed beyond [`DRIFT_SHARE`] for [`DRIFT_FRAMES`]
+/// frames in a row (the smallest such pair: 0.01 for 5 frames did on six of the 14), on the
+/// panned runs it did for most frames.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Drift {
+    /// Per axis (u, v): the sign of the last frames' miss and for how many frames in a row.
+    runs: [(i8, u32); 2],
+}
+
+/// A miss counts when the median is beyond this share of the median box width (u) or height (v).
+pub const DRIFT_SHARE: f64 = 0.01;
+/// Frames in a row the median miss must keep its direction before weak tracks follow it.
+pub const DRIFT_FRAMES: u32 = 8;
+
+impl Drift {
+    /// Takes this frame's median miss (detection minus prediction, pixels) and median box
+    /// size of the confident tracks, `None` with too few; returns the shift, per axis, that
+    /// weak tracks follow: the miss where it has persisted, else 0.
+    pub fn observe(&mut self, miss: Option<([f64; 2], [f64; 2])>) -> [f64; 2] {
+        let mut out = [0.0; 2];
+        for (k, run) in self.runs.iter_mut().enumerate() {
+            let s: i8 = match miss {
+                Some((m, size)) if m[k] > DRIFT_SHARE * size[k] => 1,
+                Some((m, size)) if m[k] < -DRIFT_SHARE * size[k] => -1,
+                _ => 0,
+            };
+            run.1 = if s != 0 && s == run.0 { run.1 + 1 } else { u32::from(s != 0) };
+            run.0 = s;
+            if run.1 >= DRIFT_FRAMES {
+                out[k] = miss.map_or(0.0, |(m, _)| m[k]);
+            }
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -244,6 +289,26 @@ mod tests {
         dets.push(Bbox { u: 130.0, v: 190.0, w: 40.0, h: 100.0 }); // a false detection near one
         let w = estimate(&pred, &dets, 3).unwrap();
         assert!((w.s - 1.0).abs() < 1e-9 && (w.du - 23.0).abs() < 1e-9 && (w.dv + 7.0).abs() < 1e-9, "{w:?}");
+    }
+
+    #[test]
+    fn only_a_miss_that_persists_is_followed() {
+        let size = [40.0, 100.0];
+        // Targets' own turns: beyond the share, but changing direction every few frames.
+        let mut d = Drift::default();
+        for k in 0..50 {
+            let m = if (k / 5) % 2 == 0 { 0.6 } else { -0.6 };
+            assert_eq!(d.observe(Some(([m, 0.1], size))), [0.0, 0.0]);
+        }
+        // A pan speeding up: the same miss frame after frame, followed from the run's length on.
+        let mut d = Drift::default();
+        for k in 1..=DRIFT_FRAMES + 2 {
+            let want = if k >= DRIFT_FRAMES { 1.5 } else { 0.0 };
+            assert_eq!(d.observe(Some(([1.5, 0.05], size))), [want, 0.0], "frame {k}");
+        }
+        // Too few confident tracks: the run starts again.
+        assert_eq!(d.observe(None), [0.0, 0.0]);
+        assert_eq!(d.observe(Some(([1.5, 0.05], size))), [0.0, 0.0]);
     }
 
     #[test]

@@ -366,8 +366,13 @@ group! {
         /// and sim runs, seeds 0-3: mean HOTA 51.88 -> 52.22, panned runs +1.0, every held-out
         /// sequence level or better; with frames, applied to every weak track, it cost the
         /// rendered sims 0.8, so a track whose swarm has appearance evidence is left alone).
+        /// While this many tracks' predictions keep missing in one direction (`camera::Drift`:
+        /// their velocities lag a pan that speeds up), those weak tracks also move by the
+        /// median miss and take the velocity change from this many on: panned runs +1.26
+        /// HOTA, every suite run unchanged (`loso.py --moving --sims --rates`, seeds 0-3,
+        /// 53.00 -> 53.16).
         ///
-        /// 0 turns both off.
+        /// 0 turns all three off.
         min_tracks: u32 = 6, Range::Count(0.0, 1e6);
         /// 1: with a frame, the camera's shift since the last frame is also read from the
         /// pixels (the `frame_shift` module) and every track, prediction and particle moved by

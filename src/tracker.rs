@@ -104,6 +104,8 @@ pub struct Tracker {
     thumb: Option<crate::frame_shift::Thumb>,
     /// The detector's jitter, measured from the tracks.
     jitter: crate::jitter::Jitter,
+    /// The camera's motion the tracks' velocities lag behind.
+    drift: crate::camera::Drift,
 }
 
 /// Particle sampling and PSO of every track for one frame (see [`Tracker::prepare`]).
@@ -133,6 +135,7 @@ impl Tracker {
             generation: 0,
             thumb: None,
             jitter: Default::default(),
+            drift: Default::default(),
         })
     }
 
@@ -155,6 +158,7 @@ impl Tracker {
         self.generation += 1;
         self.thumb = None;
         self.jitter = Default::default();
+        self.drift = Default::default();
     }
 
     /// One frame on the calling thread.
@@ -296,7 +300,8 @@ impl Tracker {
         if p.variant == Variant::Super {
             adjust_by_neighbours(&mut self.tracks, &before, p);
         }
-        follow_camera(&mut self.tracks, &plans, &before, p);
+        let drifting = follow_drift(&mut self.tracks, &plans, &before, &mut self.drift, p);
+        follow_camera(&mut self.tracks, &plans, &before, p, drifting);
         let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
         if let Some(size) = image_size {
             entrance_penalty(&mut self.tracks, size, p);
@@ -662,7 +667,7 @@ const FOLLOW_MIN_TRACKS: usize = 8;
 /// Weak tracks take on the confident tracks' common change of velocity, the median over
 /// tracks matched in this frame and the last: a camera that speeds up or slows down its pan
 /// (see `params::Camera::min_tracks`).
-fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, bool)], p: &Params) {
+fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, bool)], p: &Params, drifting: bool) {
     if p.camera.min_tracks == 0 {
         return;
     }
@@ -673,7 +678,9 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
             dv.push(t.v[1] - b.1[1]);
         }
     }
-    if du.len() < FOLLOW_MIN_TRACKS.max(p.camera.min_tracks as usize) {
+    let need =
+        if drifting { p.camera.min_tracks as usize } else { FOLLOW_MIN_TRACKS.max(p.camera.min_tracks as usize) };
+    if du.len() < need {
         return;
     }
     let (cu, cv) = (median(&mut du), median(&mut dv));
@@ -681,6 +688,59 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
         t.v[0] += cu;
         t.v[1] += cv;
     }
+}
+
+/// Weak tracks that appearance cannot place move by the confident tracks' persistent median
+/// miss (see [`crate::camera::Drift`]); true when they do.
+fn follow_drift(
+    tracks: &mut [Track],
+    plans: &[Plan],
+    before: &[(State, State, bool)],
+    drift: &mut crate::camera::Drift,
+    p: &Params,
+) -> bool {
+    if p.camera.min_tracks == 0 {
+        return false;
+    }
+    let confident = |(t, b): &(&Track, &(State, State, bool))| {
+        t.state == TrackState::Strong && b.2 && t.hits > p.output.min_hits + 1
+    };
+    let n = tracks.iter().zip(before).filter(confident).count();
+    if n < p.camera.min_tracks as usize {
+        drift.observe(None);
+        return false;
+    }
+    // The misses in u and v, then the widths and heights, in one buffer.
+    let mut buf = vec![0.0; 4 * n];
+    let mut least = [f64::INFINITY; 2];
+    for (k, (t, b)) in tracks.iter().zip(before).filter(confident).enumerate() {
+        let pred = predict(&b.0, &b.1, p);
+        buf[k] = t.x[0] - pred[0];
+        buf[n + k] = t.x[1] - pred[1];
+        buf[2 * n + k] = t.x[2];
+        buf[3 * n + k] = t.x[3];
+        least = [least[0].min(t.x[2]), least[1].min(t.x[3])];
+    }
+    let (misses, sizes) = buf.split_at_mut(2 * n);
+    let (mu, mv) = misses.split_at_mut(n);
+    let miss = [median(mu), median(mv)];
+    // The median size only where it decides: a miss within the share of the smallest box is
+    // within the share of the median one.
+    let mut size = least;
+    for (k, part) in sizes.chunks_exact_mut(n).enumerate() {
+        if miss[k].abs() > crate::camera::DRIFT_SHARE * least[k] {
+            size[k] = median(part);
+        }
+    }
+    let [su, sv] = drift.observe(Some((miss, size)));
+    if su == 0.0 && sv == 0.0 {
+        return false;
+    }
+    for (t, _) in tracks.iter_mut().zip(plans).filter(|(t, pl)| t.state == TrackState::Weak && !pl.evidence) {
+        t.x[0] += su;
+        t.x[1] += sv;
+    }
+    true
 }
 
 /// The entrance penalty: a weak track near the image border (or outside it) ages faster.
@@ -965,6 +1025,43 @@ mod tests {
         };
         assert!(matched(230.0));
         assert!(!matched(245.0));
+    }
+
+    /// The hidden target's error, in box widths, after 20 frames hidden in a pan that speeds
+    /// up by `accel` pixels a frame each frame: eight people standing in a row, seven in view
+    /// (fewer than `FOLLOW_MIN_TRACKS`; the lag too small for `estimate`'s deadband).
+    fn drift_after_a_speeding_pan(p: Params, accel: f64) -> f64 {
+        let pan = |f: u64| 0.5 * accel * (f as f64).powi(2);
+        let hidden = 40..60u64;
+        let mut tr = Tracker::new(p, 0).unwrap();
+        for f in 1..hidden.end {
+            let dets: Vec<Detection> = (0..8)
+                .filter(|&k| k > 0 || !hidden.contains(&f))
+                .map(|k| Detection {
+                    bbox: Bbox::from_tlwh(100.0 + 80.0 * k as f64 + pan(f), 200.0, 40.0, 100.0),
+                    score: 0.9,
+                    class_id: 1,
+                })
+                .collect();
+            tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: Some((4000.0, 1000.0)) });
+        }
+        let t = tr.tracks().iter().find(|t| t.uid == 1).expect("the hidden target's track");
+        assert_eq!(t.misses, 20);
+        (t.x[0] - (120.0 + pan(hidden.end - 1))).abs() / 40.0
+    }
+
+    #[test]
+    fn a_hidden_target_keeps_up_with_a_pan_that_speeds_up() {
+        // Every track's velocity lags the pan by the same few tenths of a pixel a frame; the
+        // hidden one follows the others' persistent miss and their change of velocity.
+        // Strengthen: Super's eq. 31 also pulls the hidden track towards its neighbours, here
+        // all on one side of it.
+        let on = Params::for_variant(Variant::Strengthen);
+        let off = Params { camera: crate::params::Camera { min_tracks: 0, ..on.camera.clone() }, ..on.clone() };
+        let (with, without) = (drift_after_a_speeding_pan(on.clone(), 0.12), drift_after_a_speeding_pan(off, 0.12));
+        assert!(with < 0.05 && without > 0.5, "off by {with:.2} widths, {without:.2} without following the camera");
+        // A still camera: nothing to follow, the hidden track stays where the target stands.
+        assert!(drift_after_a_speeding_pan(on, 0.0) < 0.01);
     }
 
     #[test]
