@@ -142,8 +142,8 @@ def camera_path(mode, frames, width, height, seed):
     pan: a slow sweep of a tenth of the width and back; zoom: in and out by 15 %; shake: a
     hand-held camera, a random walk of the velocity pulled back to the rest position; turn: a
     vehicle's camera yawing, a third of the width in 45 frames (up to 1.2 % of the width a
-    frame), every 150 frames, alternately left and right (`augmented` drops the boxes the
-    view leaves)."""
+    frame), every 150 frames, alternately left and right. `augmented` drops the boxes the
+    view leaves."""
     import math, random
     rng = random.Random(seed)
     phase = rng.uniform(0, 2 * math.pi)
@@ -206,8 +206,10 @@ def augmented(run, mode, seed, folder):
         return u - s * w / 2, v - s * h / 2, s * w, s * h
 
     def seen(x, y, w, h):
-        """A turn takes targets out of the view: a box whose centre left the image is gone."""
-        return mode != 'turn' or (0 <= x + w / 2 < width and 0 <= y + h / 2 < height)
+        """A box whose centre left the image is gone: a real sequence's ground truth holds
+        only what the camera saw (kept, the zoomed runs lost 1.9 HOTA to targets wholly out
+        of view, which the entrance penalty rightly lets go)."""
+        return 0 <= x + w / 2 < width and 0 <= y + h / 2 < height
 
     with open(os.path.join(out, 'gt.txt'), 'w') as g:
         for r in rows_gt:
