@@ -664,6 +664,12 @@ fn adjust_by_neighbours(tracks: &mut [Track], before: &[(State, State, bool)], p
 /// estimate at those counts cost it nothing.
 const FOLLOW_MIN_TRACKS: usize = 8;
 
+/// A track that speaks for the camera: confirmed, and matched in this frame and the last
+/// (`matched_before`).
+fn confident(t: &Track, matched_before: bool, p: &Params) -> bool {
+    t.state == TrackState::Strong && matched_before && t.hits > p.output.min_hits + 1
+}
+
 /// Weak tracks take on the confident tracks' common change of velocity, the median over
 /// tracks matched in this frame and the last: a camera that speeds up or slows down its pan
 /// (see `params::Camera::min_tracks`).
@@ -673,7 +679,7 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
     }
     let (mut du, mut dv) = (Vec::with_capacity(tracks.len()), Vec::with_capacity(tracks.len()));
     for (t, b) in tracks.iter().zip(before) {
-        if t.state == TrackState::Strong && b.2 && t.hits > p.output.min_hits + 1 {
+        if confident(t, b.2, p) {
             du.push(t.v[0] - b.1[0]);
             dv.push(t.v[1] - b.1[1]);
         }
@@ -702,10 +708,7 @@ fn follow_drift(
     if p.camera.min_tracks == 0 {
         return false;
     }
-    let confident = |(t, b): &(&Track, &(State, State, bool))| {
-        t.state == TrackState::Strong && b.2 && t.hits > p.output.min_hits + 1
-    };
-    let n = tracks.iter().zip(before).filter(confident).count();
+    let n = tracks.iter().zip(before).filter(|(t, b)| confident(t, b.2, p)).count();
     if n < p.camera.min_tracks as usize {
         drift.observe(None);
         return false;
@@ -713,7 +716,7 @@ fn follow_drift(
     // The misses in u and v, then the widths and heights, in one buffer.
     let mut buf = vec![0.0; 4 * n];
     let mut least = [f64::INFINITY; 2];
-    for (k, (t, b)) in tracks.iter().zip(before).filter(confident).enumerate() {
+    for (k, (t, b)) in tracks.iter().zip(before).filter(|(t, b)| confident(t, b.2, p)).enumerate() {
         let pred = predict(&b.0, &b.1, p);
         buf[k] = t.x[0] - pred[0];
         buf[n + k] = t.x[1] - pred[1];
