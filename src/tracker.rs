@@ -670,6 +670,11 @@ fn confident(t: &Track, matched_before: bool, p: &Params) -> bool {
     t.state == TrackState::Strong && matched_before && t.hits > p.output.min_hits + 1
 }
 
+/// A weak track whose swarm found no appearance evidence: the camera's motion moves it.
+fn unplaced(t: &Track, plan: &Plan) -> bool {
+    t.state == TrackState::Weak && !plan.evidence
+}
+
 /// Weak tracks take on the confident tracks' common change of velocity, the median over
 /// tracks matched in this frame and the last: a camera that speeds up or slows down its pan
 /// (see `params::Camera::min_tracks`).
@@ -690,7 +695,7 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
         return;
     }
     let (cu, cv) = (median(&mut du), median(&mut dv));
-    for (t, _) in tracks.iter_mut().zip(plans).filter(|(t, pl)| t.state == TrackState::Weak && !pl.evidence) {
+    for (t, _) in tracks.iter_mut().zip(plans).filter(|(t, pl)| unplaced(t, pl)) {
         t.v[0] += cu;
         t.v[1] += cv;
     }
@@ -739,7 +744,7 @@ fn follow_drift(
     if su == 0.0 && sv == 0.0 {
         return false;
     }
-    for (t, _) in tracks.iter_mut().zip(plans).filter(|(t, pl)| t.state == TrackState::Weak && !pl.evidence) {
+    for (t, _) in tracks.iter_mut().zip(plans).filter(|(t, pl)| unplaced(t, pl)) {
         t.x[0] += su;
         t.x[1] += sv;
     }
