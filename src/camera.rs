@@ -45,7 +45,16 @@ pub const MAX_SCALE_STEP: f64 = 0.1;
 /// for a still camera and not applied: on still cameras the targets' own prediction errors
 /// agree this much now and then (a group walking together), and moving every track by them,
 /// hidden ones included, cost MOT17-02 and TUD-Campus 1-3.5 HOTA; 0.05 still cost 0.4, 0.1
-/// nothing measurable (bench/README.md). A shaking camera moves far more.
+/// nothing measurable (bench/README.md). A shaking camera moves far more, but not always
+/// a tenth of a width: the rendered barn's cows are twice as wide as tall (170 px), so its
+/// shake (6-12 px a frame, median and 90th percentile) mostly stays within the band and,
+/// without frames, shaken barns score 58 HOTA (scene seeds 520-523, Super, tracker seeds
+/// 0-1; still barns 530-533: 82.7). A narrower band finds the shake (0.05 / 0.03: 74 / 79)
+/// but moves still scenes by their targets' own errors (530-533, crowd and barn, without
+/// and with frames: to -1.8 / -2.5); the shorter side as the unit (pedestrians unchanged)
+/// gains shaken barns 12 but costs still ones 0.8, and a band of 0.03 where the mean
+/// displacement also stands four standard errors out of the pairs' spread gains 2.6 and
+/// costs still barns 0.14. With frames the shift is read from the pixels instead.
 pub const DEADBAND: f64 = 0.1;
 
 /// A similarity without rotation, from the previous frame's image to this one's.
