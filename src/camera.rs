@@ -257,23 +257,48 @@ pub struct Drift {
 pub const DRIFT_SHARE: f64 = 0.01;
 /// Frames in a row the median miss must keep its direction before weak tracks follow it.
 pub const DRIFT_FRAMES: u32 = 8;
+/// A miss that counts is followed at once, persistent or not, when it stands this many
+/// standard errors out of the confident tracks' own misses (see [`Miss::error`]): a camera
+/// that jumps by less than [`DEADBAND`] moves every target alike, where the targets' own
+/// errors scatter. `loso.py camera.miss_k 0 8 --moving --sims --rates` (a temporary value),
+/// seeds 0-3: mean HOTA 53.64 -> 53.75, every held-out sequence level or better (MOT17-09
+/// +0.22); over the same seeds shaken MOT17 runs +0.26, turned +0.39, zoomed +0.18, panned
+/// +0.05, still runs within 0.02; rendered sims without frames pan / zoom / shake +0.12 /
+/// +0.23 / +0.33 (scene seeds 530-533, tracker seeds 0-1), with frames level (a track the
+/// frame places is not moved). 4 and 6 gain more at seed 0 (shaken +0.57 / +0.39) but each
+/// lowered one still run below the seed-0 ratchet by 0.01-0.02.
+pub const MISS_SE: f64 = 8.0;
+
+/// One frame's miss of the confident tracks, per axis (u, v).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Miss {
+    /// The median of detection minus prediction, pixels.
+    pub median: [f64; 2],
+    /// The median box width and height (where the miss counts; see `DRIFT_SHARE`).
+    pub size: [f64; 2],
+    /// The median's standard error: 1.4826 median absolute deviations over the square root
+    /// of the number of tracks.
+    pub error: [f64; 2],
+}
 
 impl Drift {
-    /// Takes this frame's median miss (detection minus prediction, pixels) and median box
-    /// size of the confident tracks, `None` with too few; returns the shift, per axis, that
-    /// weak tracks follow: the miss where it has persisted, else 0.
-    pub fn observe(&mut self, miss: Option<([f64; 2], [f64; 2])>) -> [f64; 2] {
+    /// Takes this frame's miss of the confident tracks, `None` with too few; returns the
+    /// shift, per axis, that weak tracks follow: the miss where it has persisted or stands
+    /// out of the tracks' own errors, else 0.
+    pub fn observe(&mut self, miss: Option<Miss>) -> [f64; 2] {
         let mut out = [0.0; 2];
         for (k, run) in self.runs.iter_mut().enumerate() {
             let s: i8 = match miss {
-                Some((m, size)) if m[k] > DRIFT_SHARE * size[k] => 1,
-                Some((m, size)) if m[k] < -DRIFT_SHARE * size[k] => -1,
+                Some(m) if m.median[k] > DRIFT_SHARE * m.size[k] => 1,
+                Some(m) if m.median[k] < -DRIFT_SHARE * m.size[k] => -1,
                 _ => 0,
             };
             run.1 = if s != 0 && s == run.0 { run.1 + 1 } else { u32::from(s != 0) };
             run.0 = s;
-            if run.1 >= DRIFT_FRAMES {
-                out[k] = miss.map_or(0.0, |(m, _)| m[k]);
+            if let Some(m) =
+                miss.filter(|m| run.1 >= DRIFT_FRAMES || (s != 0 && m.median[k].abs() > MISS_SE * m.error[k]))
+            {
+                out[k] = m.median[k];
             }
         }
         out
@@ -304,20 +329,25 @@ mod tests {
     fn only_a_miss_that_persists_is_followed() {
         let size = [40.0, 100.0];
         // Targets' own turns: beyond the share, but changing direction every few frames.
+        let miss = |u: f64, v: f64, error: f64| Some(Miss { median: [u, v], size, error: [error; 2] });
         let mut d = Drift::default();
         for k in 0..50 {
             let m = if (k / 5) % 2 == 0 { 0.6 } else { -0.6 };
-            assert_eq!(d.observe(Some(([m, 0.1], size))), [0.0, 0.0]);
+            assert_eq!(d.observe(miss(m, 0.1, 0.2)), [0.0, 0.0]);
         }
         // A pan speeding up: the same miss frame after frame, followed from the run's length on.
         let mut d = Drift::default();
         for k in 1..=DRIFT_FRAMES + 2 {
             let want = if k >= DRIFT_FRAMES { 1.5 } else { 0.0 };
-            assert_eq!(d.observe(Some(([1.5, 0.05], size))), [want, 0.0], "frame {k}");
+            assert_eq!(d.observe(miss(1.5, 0.05, 0.3)), [want, 0.0], "frame {k}");
         }
         // Too few confident tracks: the run starts again.
         assert_eq!(d.observe(None), [0.0, 0.0]);
-        assert_eq!(d.observe(Some(([1.5, 0.05], size))), [0.0, 0.0]);
+        assert_eq!(d.observe(miss(1.5, 0.05, 0.3)), [0.0, 0.0]);
+        // A jump every target shares: followed in the frame it happens, where it counts.
+        let mut d = Drift::default();
+        assert_eq!(d.observe(miss(-3.0, 0.05, 0.1)), [-3.0, 0.0]);
+        assert_eq!(d.observe(miss(2.0, -1.2, 0.1)), [2.0, -1.2]);
     }
 
     #[test]

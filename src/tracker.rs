@@ -701,8 +701,9 @@ fn follow_camera(tracks: &mut [Track], plans: &[Plan], before: &[(State, State, 
     }
 }
 
-/// Weak tracks that appearance cannot place move by the confident tracks' persistent median
-/// miss (see [`crate::camera::Drift`]); true when they do.
+/// Weak tracks that appearance cannot place move by the confident tracks' median miss where
+/// it persists or stands out of their own errors (see [`crate::camera::Drift`]); true when
+/// they do.
 fn follow_drift(
     tracks: &mut [Track],
     plans: &[Plan],
@@ -740,7 +741,14 @@ fn follow_drift(
             size[k] = median(part);
         }
     }
-    let [su, sv] = drift.observe(Some((miss, size)));
+    // The medians' standard errors, from the misses' absolute deviations (in place: the
+    // misses are not needed after).
+    let mut error = [0.0; 2];
+    for (k, part) in [mu, mv].into_iter().enumerate() {
+        part.iter_mut().for_each(|x| *x = (*x - miss[k]).abs());
+        error[k] = 1.4826 * median(part) / (n as f64).sqrt();
+    }
+    let [su, sv] = drift.observe(Some(crate::camera::Miss { median: miss, size, error }));
     if su == 0.0 && sv == 0.0 {
         return false;
     }
@@ -1035,18 +1043,17 @@ mod tests {
         assert!(!matched(245.0));
     }
 
-    /// The hidden target's error, in box widths, after 20 frames hidden in a pan that speeds
-    /// up by `accel` pixels a frame each frame: eight people standing in a row, seven in view
-    /// (fewer than `FOLLOW_MIN_TRACKS`; the lag too small for `estimate`'s deadband).
-    fn drift_after_a_speeding_pan(p: Params, accel: f64) -> f64 {
-        let pan = |f: u64| 0.5 * accel * (f as f64).powi(2);
+    /// The hidden target's error, in box widths, after 20 frames hidden while the camera
+    /// moves the view by `camera(frame)` pixels: eight people standing in a row, seven in
+    /// view (fewer than `FOLLOW_MIN_TRACKS`).
+    fn hidden_error(p: Params, camera: impl Fn(u64) -> f64) -> f64 {
         let hidden = 40..60u64;
         let mut tr = Tracker::new(p, 0).unwrap();
         for f in 1..hidden.end {
             let dets: Vec<Detection> = (0..8)
                 .filter(|&k| k > 0 || !hidden.contains(&f))
                 .map(|k| Detection {
-                    bbox: Bbox::from_tlwh(100.0 + 80.0 * k as f64 + pan(f), 200.0, 40.0, 100.0),
+                    bbox: Bbox::from_tlwh(100.0 + 80.0 * k as f64 + camera(f), 200.0, 40.0, 100.0),
                     score: 0.9,
                     class_id: 1,
                 })
@@ -1055,21 +1062,39 @@ mod tests {
         }
         let t = tr.tracks().iter().find(|t| t.uid == 1).expect("the hidden target's track");
         assert_eq!(t.misses, 20);
-        (t.x[0] - (120.0 + pan(hidden.end - 1))).abs() / 40.0
+        (t.x[0] - (120.0 + camera(hidden.end - 1))).abs() / 40.0
+    }
+
+    /// Strengthen and the same without the camera rules: Super's eq. 31 also pulls the hidden
+    /// track towards its neighbours, here all on one side of it.
+    fn with_and_without_camera() -> (Params, Params) {
+        let on = Params::for_variant(Variant::Strengthen);
+        let off = Params { camera: crate::params::Camera { min_tracks: 0, ..on.camera.clone() }, ..on.clone() };
+        (on, off)
     }
 
     #[test]
     fn a_hidden_target_keeps_up_with_a_pan_that_speeds_up() {
-        // Every track's velocity lags the pan by the same few tenths of a pixel a frame; the
-        // hidden one follows the others' persistent miss and their change of velocity.
-        // Strengthen: Super's eq. 31 also pulls the hidden track towards its neighbours, here
-        // all on one side of it.
-        let on = Params::for_variant(Variant::Strengthen);
-        let off = Params { camera: crate::params::Camera { min_tracks: 0, ..on.camera.clone() }, ..on.clone() };
-        let (with, without) = (drift_after_a_speeding_pan(on.clone(), 0.12), drift_after_a_speeding_pan(off, 0.12));
+        // Every track's velocity lags the pan by the same few tenths of a pixel a frame (too
+        // little for `estimate`'s deadband); the hidden one follows the others' persistent
+        // miss and their change of velocity.
+        let (on, off) = with_and_without_camera();
+        let pan = |f: u64| 0.06 * (f as f64).powi(2);
+        let (with, without) = (hidden_error(on.clone(), pan), hidden_error(off, pan));
         assert!(with < 0.05 && without > 0.5, "off by {with:.2} widths, {without:.2} without following the camera");
         // A still camera: nothing to follow, the hidden track stays where the target stands.
-        assert!(drift_after_a_speeding_pan(on, 0.0) < 0.01);
+        assert!(hidden_error(on, |_| 0.0) < 0.01);
+    }
+
+    #[test]
+    fn a_hidden_target_keeps_up_with_a_shake_inside_the_deadband() {
+        // The view moves 1.5 pixels a frame, turning every 4 frames: the misses stay inside
+        // `estimate`'s deadband (4 pixels) and turn too often for the drift, but every
+        // target misses alike, so the hidden one follows (0.27 widths off without).
+        let (on, off) = with_and_without_camera();
+        let shake = |f: u64| 1.5 * (4 - (((f + 1) % 8) as i64 - 4).abs()) as f64;
+        let (with, without) = (hidden_error(on, shake), hidden_error(off, shake));
+        assert!(with < 0.05 && without > 0.2, "off by {with:.2} widths, {without:.2} without following the camera");
     }
 
     #[test]
