@@ -26,12 +26,41 @@ pub fn sim_crowd(d: &std::path::Path, n: usize, seed: u64) {
     assert!(s.success());
 }
 
-/// A fresh scratch folder for one test.
-pub fn tmpdir(name: &str) -> PathBuf {
+/// A fresh scratch folder for one test, removed with everything in it when the test ends
+/// (the deployment test alone puts 440 MB of binaries in one).
+pub fn tmpdir(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("gentrack-test-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
+}
+
+/// See [`tmpdir`]; reads as the folder's path.
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = PathBuf;
+    fn deref(&self) -> &PathBuf {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for Scratch {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::ffi::OsStr> for Scratch {
+    fn as_ref(&self) -> &std::ffi::OsStr {
+        self.0.as_os_str()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// An iceoryx2 prefix no other test uses. It reads as the prefix string; when the test ends
