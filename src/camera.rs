@@ -326,7 +326,7 @@ mod tests {
     }
 
     #[test]
-    fn only_a_miss_that_persists_is_followed() {
+    fn a_miss_is_followed_where_it_persists_or_every_track_shares_it() {
         let size = [40.0, 100.0];
         // Targets' own turns: beyond the share, but changing direction every few frames.
         let miss = |u: f64, v: f64, error: f64| Some(Miss { median: [u, v], size, error: [error; 2] });

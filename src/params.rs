@@ -371,8 +371,9 @@ group! {
         /// median miss and take the velocity change from this many on: panned runs +1.26
         /// HOTA, every suite run unchanged (`loso.py --moving --sims --rates`, seeds 0-3,
         /// 53.00 -> 53.16); so they do in a frame where all miss alike, by more than
-        /// `camera::MISS_SE` standard errors of their own misses (a jump inside the deadband:
-        /// 53.64 -> 53.75 on that basis since view-dropped boxes).
+        /// `camera::MISS_SE` standard errors of their own misses (a jump inside the deadband;
+        /// the same `loso.py` on the moving runs as they are now, boxes out of view dropped:
+        /// 53.64 -> 53.75).
         ///
         /// 0 turns all three off.
         min_tracks: u32 = 6, Range::Count(0.0, 1e6);
