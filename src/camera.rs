@@ -281,6 +281,33 @@ pub struct Miss {
     pub error: [f64; 2],
 }
 
+impl Miss {
+    /// The miss of `n` tracks from one buffer of their misses in u, in v, then their widths
+    /// and heights (`4 n` values, reordered), with `least` the smallest width and height.
+    pub fn of(buf: &mut [f64], least: [f64; 2]) -> Miss {
+        let n = buf.len() / 4;
+        let (misses, sizes) = buf.split_at_mut(2 * n);
+        let (mu, mv) = misses.split_at_mut(n);
+        let mid = [median(mu), median(mv)];
+        // The median size only where it decides: a miss within the share of the smallest box
+        // is within the share of the median one.
+        let mut size = least;
+        for (k, part) in sizes.chunks_exact_mut(n).enumerate() {
+            if mid[k].abs() > DRIFT_SHARE * least[k] {
+                size[k] = median(part);
+            }
+        }
+        // The standard errors, from the misses' absolute deviations (in place: the misses are
+        // not needed after).
+        let mut error = [0.0; 2];
+        for (k, part) in [mu, mv].into_iter().enumerate() {
+            part.iter_mut().for_each(|x| *x = (*x - mid[k]).abs());
+            error[k] = 1.4826 * median(part) / (n as f64).sqrt();
+        }
+        Miss { median: mid, size, error }
+    }
+}
+
 impl Drift {
     /// Takes this frame's miss of the confident tracks, `None` with too few; returns the
     /// shift, per axis, that weak tracks follow: the miss where it has persisted or stands

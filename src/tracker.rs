@@ -719,7 +719,7 @@ fn follow_drift(
         drift.observe(None);
         return false;
     }
-    // The misses in u and v, then the widths and heights, in one buffer.
+    // The misses in u and v, then the widths and heights, in one buffer (see `Miss::of`).
     let mut buf = vec![0.0; 4 * n];
     let mut least = [f64::INFINITY; 2];
     for (k, (t, b)) in tracks.iter().zip(before).filter(|(t, b)| confident(t, b.2, p)).enumerate() {
@@ -730,25 +730,8 @@ fn follow_drift(
         buf[3 * n + k] = t.x[3];
         least = [least[0].min(t.x[2]), least[1].min(t.x[3])];
     }
-    let (misses, sizes) = buf.split_at_mut(2 * n);
-    let (mu, mv) = misses.split_at_mut(n);
-    let miss = [median(mu), median(mv)];
-    // The median size only where it decides: a miss within the share of the smallest box is
-    // within the share of the median one.
-    let mut size = least;
-    for (k, part) in sizes.chunks_exact_mut(n).enumerate() {
-        if miss[k].abs() > crate::camera::DRIFT_SHARE * least[k] {
-            size[k] = median(part);
-        }
-    }
-    // The medians' standard errors, from the misses' absolute deviations (in place: the
-    // misses are not needed after).
-    let mut error = [0.0; 2];
-    for (k, part) in [mu, mv].into_iter().enumerate() {
-        part.iter_mut().for_each(|x| *x = (*x - miss[k]).abs());
-        error[k] = 1.4826 * median(part) / (n as f64).sqrt();
-    }
-    let [su, sv] = drift.observe(Some(crate::camera::Miss { median: miss, size, error }));
+    let miss = crate::camera::Miss::of(&mut buf, least);
+    let [su, sv] = drift.observe(Some(miss));
     if su == 0.0 && sv == 0.0 {
         return false;
     }
