@@ -29,37 +29,28 @@ pub fn sim_crowd(d: &std::path::Path, n: usize, seed: u64) {
 /// A fresh scratch folder for one test, removed with everything in it when the test ends
 /// (the deployment test alone puts 440 MB of binaries in one).
 pub fn tmpdir(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("gentrack-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    Scratch(d)
+    Scratch(tempfile::Builder::new().prefix(&format!("gentrack-test-{name}-")).tempdir().unwrap())
 }
 
 /// See [`tmpdir`]; reads as the folder's path.
-pub struct Scratch(PathBuf);
+pub struct Scratch(tempfile::TempDir);
 
 impl std::ops::Deref for Scratch {
-    type Target = PathBuf;
-    fn deref(&self) -> &PathBuf {
-        &self.0
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        self.0.path()
     }
 }
 
 impl AsRef<std::path::Path> for Scratch {
     fn as_ref(&self) -> &std::path::Path {
-        &self.0
+        self.0.path()
     }
 }
 
 impl AsRef<std::ffi::OsStr> for Scratch {
     fn as_ref(&self) -> &std::ffi::OsStr {
-        self.0.as_os_str()
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
+        self.0.path().as_os_str()
     }
 }
 
