@@ -39,8 +39,12 @@ pub struct SwarmContext<'a> {
 pub struct SwarmResult {
     /// The global best state.
     pub gbest: State,
-    /// History fitness of the global best, f_{g,PSO}^h of eqs. 24 and 25.
-    pub gbest_fh: f64,
+    /// f_{g,PSO}^h of eqs. 24 and 25: the highest history fitness any particle reached. The
+    /// global best maximises the whole fitness, which the exploration term and Super's social
+    /// term draw off the target; judged by its own history fitness, a weak track the frame
+    /// shows was recovered less often (unseen sims with frames, Strengthen +0.16, Super +0.25
+    /// HOTA with this one; bench/README.md).
+    pub best_fh: f64,
     /// True when the history fitness used appearance (a frame and a template were present).
     pub with_appearance: bool,
     /// The global best's fitness and its terms, for a trace.
@@ -188,9 +192,13 @@ fn run(
         FitnessTerms { total: sh * fh + sp * fp + si * fi, history: fh, exploration: fp, social: fi, appearance: fs_h }
     };
 
+    let mut best_fh = f64::NEG_INFINITY;
     for it in 0..=p.pso.iterations {
         for s in 0..n {
             let e = evaluate(&mut sw[s], feats.get_mut(s), it == 0);
+            if e.history > best_fh {
+                best_fh = e.history;
+            }
             let q = &mut sw[s];
             if e.total > q.pbest_f {
                 q.pbest_f = e.total;
@@ -227,7 +235,7 @@ fn run(
         *x = if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest };
     }
     let gbest_terms = sw[g].pbest_terms;
-    SwarmResult { gbest, gbest_fh: gbest_terms.history, with_appearance: appearance.is_some(), gbest_terms }
+    SwarmResult { gbest, best_fh, with_appearance: appearance.is_some(), gbest_terms }
 }
 
 #[cfg(test)]
@@ -254,7 +262,7 @@ mod tests {
         let res = optimise(&mut particles, &ctx, &p, &mut r);
         let d0 = (init[0] - reference).norm();
         assert!((res.gbest - reference).norm() <= d0);
-        assert!(res.gbest_fh > 0.9 && res.gbest_fh <= 1.0);
+        assert!(res.best_fh > 0.9 && res.best_fh <= 1.0 && res.best_fh >= res.gbest_terms.history);
         // Refined in place: the global best's own particle comes back as the best.
         assert!(particles.contains(&res.gbest) && particles != init);
         assert!(!res.with_appearance);

@@ -166,7 +166,8 @@ impl Track {
     /// global best, trusted by its history fitness: X^w = X_pred + k f_g^h (X_g - X_pred), where
     /// X_pred is the motion model's mean and k is `weak.follow_best` (1 in the paper, 0 by
     /// default: the state stays on the mean). Penalty and age move by sign(rho_re - f_g^h),
-    /// with Delta_pen = rho_max (2 - f_g^h) / partial_max. The state moves only when the best
+    /// with Delta_pen = rho_max (2 - f_g^h) / partial_max; `fh` is the highest history fitness
+    /// the swarm reached (`SwarmResult::best_fh`). The state moves only when the best
     /// passes rho_re, that is when appearance vouches for the target. The best is the maximum
     /// of a few dozen noisy evaluations, and f_g^h, whose motion term is near 1 for any
     /// particle, trusted it at 0.5 or more even where the target was hidden: on the rendered

@@ -75,7 +75,7 @@ pub struct StepOutput {
 struct Plan {
     particles: crate::pso::Particles,
     gbest: State,
-    gbest_fh: f64,
+    best_fh: f64,
     evidence: bool,
     terms: Option<FitnessTerms>,
 }
@@ -201,7 +201,7 @@ impl Tracker {
             let mut particles: crate::pso::Particles =
                 (0..p.pso.particles).map(|_| sample(&t.x, &t.v, p, &mut rng).0).collect();
             if p.variant == Variant::Simple {
-                return Plan { particles, gbest: predicted[i], gbest_fh: 0.0, evidence: false, terms: None };
+                return Plan { particles, gbest: predicted[i], best_fh: 0.0, evidence: false, terms: None };
             }
             let scale = axis_scale(&t.bbox());
             let vs_max = (scale * (p.motion.v_max + p.motion.uv_max)).norm();
@@ -227,7 +227,7 @@ impl Tracker {
             Plan {
                 particles,
                 gbest: r.gbest,
-                gbest_fh: r.gbest_fh,
+                best_fh: r.best_fh,
                 evidence: r.with_appearance,
                 terms: Some(r.gbest_terms),
             }
@@ -634,7 +634,7 @@ fn update(
             }
             None => match p.variant {
                 Variant::Simple => t.weak_simple(p),
-                _ => t.weak_swarm(&plans[i].gbest, plans[i].gbest_fh, plans[i].evidence, p),
+                _ => t.weak_swarm(&plans[i].gbest, plans[i].best_fh, plans[i].evidence, p),
             },
         }
     }
@@ -1014,7 +1014,7 @@ mod tests {
         (t.hits, t.misses) = (p.output.min_hits, 10);
         t.template = Some(det_hog(&mut [None], 0, &img, &d.bbox).to_vec());
         let plan =
-            Plan { particles: [t.x].into_iter().collect(), gbest: t.x, gbest_fh: 0.0, evidence: false, terms: None };
+            Plan { particles: [t.x].into_iter().collect(), gbest: t.x, best_fh: 0.0, evidence: false, terms: None };
         let matched = |u: f64| {
             let mut x = t.x;
             x[0] = u;
