@@ -23,6 +23,9 @@ pub struct TrackTrace {
     pub predicted: Option<Bbox>,
     /// The swarm's global best and its fitness terms (None for a track born in it, or Simple).
     pub best: Option<(Bbox, FitnessTerms)>,
+    /// The highest history fitness the swarm reached: f_g^h, what recovery and the penalty
+    /// step are judged by (eqs. 24, 25; None where `best` is).
+    pub best_history: Option<f64>,
     /// The detection matched (its index in the frame's detections), the pair's cost (eq. 21)
     /// and its motion cost.
     pub matched: Option<(usize, f64, f64)>,

@@ -317,6 +317,7 @@ impl Tracker {
                 .map(|(i, t)| TrackTrace {
                     predicted: Some(Bbox::from_state(&predicted[i])),
                     best: plans[i].terms.map(|f| (Bbox::from_state(&plans[i].gbest), f)),
+                    best_history: plans[i].terms.map(|_| plans[i].best_fh),
                     matched: assoc.matched[i].map(|q| (q.det, q.cost, q.motion)),
                     expired: expires(t),
                     ..trace_of(input.frame, t)
@@ -359,6 +360,7 @@ fn trace_of(frame: u64, t: &Track) -> TrackTrace {
         bbox: t.bbox(),
         predicted: None,
         best: None,
+        best_history: None,
         matched: None,
         penalty: t.pen,
         age: t.age,

@@ -8,8 +8,9 @@ Each ground-truth target is followed through the reported tracks that cover it (
 A switch is a change of the covering track; a loss is a run of frames where the target is in
 the ground truth and no reported track covers it. For each, the frames around it tell what the
 tracks did: state, prediction, the swarm's best and its fitness terms (history, exploration,
-social, appearance), match and cost, penalty, age, recovery, expiry. The summary counts how
-each old track ended: expired, unmatched while the target was detected nearby, or taken over.
+social, appearance; h* the highest history fitness, which recovery is judged by), match and
+cost, penalty, age, recovery, expiry. The summary counts how each old track ended: expired,
+unmatched while the target was detected nearby, or taken over.
 """
 import argparse
 import collections
@@ -33,6 +34,8 @@ def line(r):
     if r['best']:
         b = r['best']
         s += f" | best f {b['fitness']:.3f} (h {b['history']:.3f} p {b['exploration']:.3f} i {b['social']:.3f} s {b['appearance']:.3f})"
+        if b.get('best_history') is not None:
+            s += f" h* {b['best_history']:.3f}"
     if r['recovered']:
         s += ' recovered'
     if r['expired']:

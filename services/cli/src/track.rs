@@ -226,6 +226,7 @@ impl gentrack::Trace for TraceFile {
             "predicted": t.predicted.as_ref().map(tlwh),
             "best": t.best.as_ref().map(|(b, f)| serde_json::json!({
                 "box": tlwh(b),
+                "best_history": t.best_history,
                 "fitness": f.total,
                 "history": f.history,
                 "exploration": f.exploration,
