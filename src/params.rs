@@ -253,7 +253,7 @@ group! {
     /// Weak tracks: recovery, penalties and ages (eqs. 23 to 26) and the neighbour adjustment
     /// of Super (eq. 31) (the paper's).
     Weak "weak" {
-        /// rho_re: recovery threshold on the global-best history fitness (eqs. 24, 25). Cosine
+        /// rho_re: recovery threshold on the swarm's history fitness f_g^h (eqs. 24, 25). Cosine
         /// similarity of non-negative HoG vectors is high even between unrelated textures, so
         /// 0.8 kept weak tracks alive on background (hundreds of false positives on the sim
         /// scenes); 0.9 asks for f_s of about 0.8. 0.85 (Super with frames, tracker seeds 0-3):
@@ -261,6 +261,8 @@ group! {
         /// +0.05, and the demo's barn miscounted in 2 s (0), so 0.9 stays. Since a recovered
         /// track stays reported, 0.85 gains fresh sims 0.3-0.6, but a lost cow's track kept
         /// young by it took two detections of another and miscounted the demo's barn again.
+        /// Judged by the highest history fitness the swarm reached, 0.80-0.87 gain 0.1-0.3 on
+        /// sims 380-387 with frames, within the seed spread: 0.9 stays.
         rho_re: f64 = 0.9, Range::Unit;
         /// How far a recovered weak track's state moves towards the swarm's global best: eq.
         /// 24's X^w = X_pred + follow_best * f_g^h (X_g - X_pred), taken only when f_g^h passes
