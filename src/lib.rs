@@ -46,6 +46,6 @@ pub use choice::UnknownChoice;
 pub use fanout::{Fanout, Pool, Sequential, Threads};
 pub use geometry::{Bbox, State};
 pub use params::{ParamError, Params, Variant};
-pub use trace::{Trace, TrackTrace};
+pub use trace::{SwarmBest, Trace, TrackTrace};
 pub use track::TrackState;
 pub use tracker::{Detection, FrameInput, Prepared, StepOutput, TrackOutput, Tracker};

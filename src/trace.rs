@@ -21,11 +21,8 @@ pub struct TrackTrace {
     pub bbox: Bbox,
     /// The motion model's prediction for this frame (None for a track born in it).
     pub predicted: Option<Bbox>,
-    /// The swarm's global best and its fitness terms (None for a track born in it, or Simple).
-    pub best: Option<(Bbox, FitnessTerms)>,
-    /// The highest history fitness the swarm reached: f_g^h, what recovery and the penalty
-    /// step are judged by (eqs. 24, 25; None where `best` is).
-    pub best_history: Option<f64>,
+    /// What the swarm found (None for a track born in it, or Simple).
+    pub best: Option<SwarmBest>,
     /// The detection matched (its index in the frame's detections), the pair's cost (eq. 21)
     /// and its motion cost.
     pub matched: Option<(usize, f64, f64)>,
@@ -37,6 +34,18 @@ pub struct TrackTrace {
     pub recovered: bool,
     /// The track expired in this step (eq. 26, or the dynamic penalty).
     pub expired: bool,
+}
+
+/// A track's swarm in one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwarmBest {
+    /// The global best's box.
+    pub bbox: Bbox,
+    /// The global best's fitness and its terms.
+    pub terms: FitnessTerms,
+    /// The highest history fitness any particle reached: f_g^h, what recovery and the
+    /// penalty step are judged by (eqs. 24, 25); at least `terms.history`.
+    pub history: f64,
 }
 
 /// Takes the trace of a step.

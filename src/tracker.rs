@@ -12,7 +12,7 @@ use crate::neighbours::neighbour_lists;
 use crate::params::{ParamError, Params, Variant};
 use crate::pso::{optimise, FitnessTerms, SwarmContext};
 use crate::rng::Stream;
-use crate::trace::{Trace, TrackTrace};
+use crate::trace::{SwarmBest, Trace, TrackTrace};
 use crate::track::{Track, TrackState};
 
 /// One detection of a frame.
@@ -316,8 +316,11 @@ impl Tracker {
                 .enumerate()
                 .map(|(i, t)| TrackTrace {
                     predicted: Some(Bbox::from_state(&predicted[i])),
-                    best: plans[i].terms.map(|f| (Bbox::from_state(&plans[i].gbest), f)),
-                    best_history: plans[i].terms.map(|_| plans[i].best_fh),
+                    best: plans[i].terms.map(|terms| SwarmBest {
+                        bbox: Bbox::from_state(&plans[i].gbest),
+                        terms,
+                        history: plans[i].best_fh,
+                    }),
                     matched: assoc.matched[i].map(|q| (q.det, q.cost, q.motion)),
                     expired: expires(t),
                     ..trace_of(input.frame, t)
@@ -360,7 +363,6 @@ fn trace_of(frame: u64, t: &Track) -> TrackTrace {
         bbox: t.bbox(),
         predicted: None,
         best: None,
-        best_history: None,
         matched: None,
         penalty: t.pen,
         age: t.age,

@@ -205,13 +205,9 @@ fn the_trace_changes_no_track_and_covers_every_one() {
         got.sort_unstable();
         assert_eq!(got, ids, "frame {}", k + 1);
         expired += trace.iter().filter(|r| r.expired).count();
-        with_appearance += trace.iter().filter(|r| r.best.is_some_and(|(_, f)| f.appearance > 0.0)).count();
+        with_appearance += trace.iter().filter(|r| r.best.is_some_and(|b| b.terms.appearance > 0.0)).count();
         // Recovery is judged by the highest history fitness reached, never below the best's own.
-        assert!(trace.iter().all(|r| match (r.best, r.best_history) {
-            (Some((_, f)), Some(h)) => h >= f.history,
-            (None, None) => true,
-            _ => false,
-        }));
+        assert!(trace.iter().filter_map(|r| r.best).all(|b| b.history >= b.terms.history));
         assert_eq!(traced.tracks().len(), trace.len() - trace.iter().filter(|r| r.expired).count());
     }
     assert!(expired > 0 && with_appearance > 0, "expired {expired}, with appearance {with_appearance}");
