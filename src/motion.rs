@@ -16,9 +16,10 @@ pub fn clamp(v: &State, max: &State) -> State {
 }
 
 /// One particle of eq. 27: V = V' + eps_V U_V, X = X' + lambda_V V + lambda_X eps_X U_X, with U_X,
-/// U_V uniform within their bounds and V clamped to V^max (eps_V, eps_X and lambda_X are in the
-/// bounds, see `params::Motion`).
-pub fn sample(x: &State, v: &State, p: &Params, rng: &mut Stream) -> (State, State) {
+/// U_V uniform within their bounds and V clamped to V^max about `common`, the velocity a
+/// camera's pan gives every target (zero for a still camera), so the clamp bounds the target's
+/// own motion (eps_V, eps_X and lambda_X are in the bounds, see `params::Motion`).
+pub fn sample(x: &State, v: &State, common: &State, p: &Params, rng: &mut Stream) -> (State, State) {
     let scale = axis_scale(&Bbox::from_state(x));
     let vmax = scale * p.motion.v_max;
     let (mut uv, mut ux) = (State::zeros(), State::zeros());
@@ -27,7 +28,7 @@ pub fn sample(x: &State, v: &State, p: &Params, rng: &mut Stream) -> (State, Sta
         uv[i] = a * scale[i] * p.motion.uv_max;
         ux[i] = b * scale[i] * p.motion.ux_max;
     }
-    let nv = clamp(&(v + uv), &vmax);
+    let nv = common + clamp(&(v + uv - common), &vmax);
     let mut nx = x + nv * p.motion.lambda_v + ux;
     nx[2] = nx[2].max(1.0);
     nx[3] = nx[3].max(1.0);
@@ -53,7 +54,7 @@ mod tests {
         let v = State::new(2.0, 0.0, 0.0, 0.0);
         let mut r = Stream::keyed(1, 1, 1, 1);
         for _ in 0..500 {
-            let (nx, nv) = sample(&x, &v, &p, &mut r);
+            let (nx, nv) = sample(&x, &v, &State::zeros(), &p, &mut r);
             assert!((nv[0] - 2.0).abs() <= 40.0 * p.motion.uv_max + 1e-9);
             let pred = x[0] + nv[0];
             assert!((nx[0] - pred).abs() <= 40.0 * p.motion.ux_max + 1e-9);

@@ -201,7 +201,8 @@ group! {
         /// U_V^max per axis as a fraction of the box size (0.01 52.65, 0.04 52.63).
         uv_max: f64 = 0.02, Range::AtLeast(0.0);
         /// V^max per axis as a fraction of the box size per frame: the velocity clamp (0.15
-        /// and 0.4 52.72).
+        /// and 0.4 52.72), on a target's own motion about a camera's pan (see the tracker's
+        /// `common_velocity`).
         v_max: f64 = 0.25, Range::AtLeast(0.0);
     }
 }

@@ -126,8 +126,9 @@ impl Track {
 
     /// A match (eq. 22): the state becomes the detection; penalty and age reset. The measured
     /// velocity is the displacement per frame from the oldest match within `velocity.window`,
-    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped.
-    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, p: &Params) {
+    /// smoothed with the previous velocity, V_t = (V_t + V_{t-1}) / 2, and clamped about
+    /// `common`, the velocity a camera's pan gives every target (see [`crate::motion::sample`]).
+    pub fn strong(&mut self, det: &Bbox, score: f64, class_id: i32, common: &State, p: &Params) {
         let d = det.state();
         while self.history.len() > 1 && self.steps - self.history[0].0 > p.velocity.window as u64 {
             self.history.pop_front();
@@ -137,7 +138,7 @@ impl Track {
         measured[2] *= p.velocity.size_share;
         measured[3] *= p.velocity.size_share;
         let v = if self.hits <= 1 { measured } else { (measured + self.v) / 2.0 };
-        self.v = clamp(&v, &(axis_scale(det) * p.motion.v_max));
+        self.v = common + clamp(&(v - common), &(axis_scale(det) * p.motion.v_max));
         self.history.push_back((self.steps, d));
         self.x = d;
         self.last_det = d;
@@ -253,7 +254,7 @@ mod tests {
             t.weak_swarm(&g, if k % 2 == 0 { 0.95 } else { 0.1 }, true, &p);
             assert!((0.0..=1.0).contains(&t.pen));
         }
-        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &p);
+        t.strong(&Bbox::from_tlwh(1.0, 0.0, 10.0, 20.0), 0.9, 1, &State::zeros(), &p);
         assert_eq!((t.pen, t.age, t.misses), (0.0, 0, 0));
     }
 

@@ -119,6 +119,8 @@ pub struct Prepared {
     /// The frame's picture for the camera's motion (`camera.from_frames`), made here so the
     /// pass over the frame's pixels is off the latency path too.
     picture: Option<crate::frame_shift::Picture>,
+    /// The confident tracks' common velocity (see [`common_velocity`]).
+    common: State,
 }
 
 impl Tracker {
@@ -195,11 +197,12 @@ impl Tracker {
             Vec::new()
         };
         let seed = self.seed;
+        let common = common_velocity(tracks, p);
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
             let t = &tracks[i];
             let mut rng = Stream::keyed(seed, frame, t.uid, PURPOSE_PARTICLES);
             let mut particles: crate::pso::Particles =
-                (0..p.pso.particles).map(|_| sample(&t.x, &t.v, p, &mut rng).0).collect();
+                (0..p.pso.particles).map(|_| sample(&t.x, &t.v, &common, p, &mut rng).0).collect();
             if p.variant == Variant::Simple {
                 return Plan { particles, gbest: predicted[i], best_fh: 0.0, evidence: false, terms: None };
             }
@@ -234,7 +237,15 @@ impl Tracker {
         });
 
         let picture = image.as_ref().filter(|_| p.camera.from_frames == 1).map(crate::frame_shift::Picture::new);
-        Prepared { frame, generation: self.generation, image: image.map(|i| i.identity()), predicted, plans, picture }
+        Prepared {
+            frame,
+            generation: self.generation,
+            image: image.map(|i| i.identity()),
+            predicted,
+            plans,
+            picture,
+            common,
+        }
     }
 
     /// True when `prepared` was made by this tracker in its current state for `input`'s frame
@@ -277,7 +288,7 @@ impl Tracker {
         };
         self.generation += 1;
         self.frames_seen += 1;
-        let Prepared { mut predicted, mut plans, picture, .. } = prepared;
+        let Prepared { mut predicted, mut plans, picture, common, .. } = prepared;
         let (dets, rejected) = filter_detections(input.detections);
         if let Some(w) = self.frame_motion(image.as_ref(), picture, &dets, &predicted) {
             warp_all(&mut self.tracks, &mut predicted, &mut plans, &w);
@@ -295,7 +306,8 @@ impl Tracker {
         }
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
         let gains = self.jitter.gains(p.output.min_gain);
-        let samples = update(&mut self.tracks, &mut assoc, &plans, &dets, image.as_ref(), gains, p);
+        let intake = Intake { gains, common };
+        let samples = update(&mut self.tracks, &mut assoc, &plans, &dets, image.as_ref(), &intake, p);
         samples.iter().for_each(|s| self.jitter.add(s));
         if p.variant == Variant::Super {
             adjust_by_neighbours(&mut self.tracks, &before, p);
@@ -331,7 +343,7 @@ impl Tracker {
         for (di, d) in dets.iter().enumerate() {
             if !assoc.det_used[di] && d.score >= p.birth.min_conf {
                 let feat = image.as_ref().map(|img| det_hog(&mut assoc.hogs, di, img, &d.bbox));
-                self.tracks.push(birth(self.next_uid, d, feat, p));
+                self.tracks.push(birth(self.next_uid, d, feat, &intake.common, p));
                 self.next_uid += 1;
             }
         }
@@ -606,6 +618,13 @@ impl Looks {
     }
 }
 
+/// How a match is taken in: the jitter filter's gains for the reported box, and the common
+/// velocity (a camera's pan) the velocity clamp is centred on.
+struct Intake {
+    gains: [f64; 4],
+    common: State,
+}
+
 /// Strong updates (eq. 22) of matched tracks, with their templates, and weak
 /// updates (Simple: eq. 23; Strengthen and Super: eqs. 24, 25) of the others.
 fn update(
@@ -614,7 +633,7 @@ fn update(
     plans: &[Plan],
     dets: &[Detection],
     image: Option<&ImageView<'_>>,
-    gains: [f64; 4],
+    intake: &Intake,
     p: &Params,
 ) -> Vec<[State; 4]> {
     let mut samples = Vec::with_capacity(tracks.len());
@@ -625,13 +644,13 @@ fn update(
                 let d = &dets[q.det];
                 t.observe_innovation(q.motion);
                 let shown = (t.misses == 0).then(|| predict(&t.shown_box, &t.v, p));
-                t.strong(&d.bbox, d.score, d.class_id, p);
+                t.strong(&d.bbox, d.score, d.class_id, &intake.common, p);
                 let h = &t.history;
                 let n = h.len();
                 if n >= 4 && h[n - 1].0 - h[n - 4].0 == 3 {
                     samples.push([h[n - 4].1, h[n - 3].1, h[n - 2].1, h[n - 1].1]);
                 }
-                t.shown_box = crate::jitter::filter(shown, &t.x, gains);
+                t.shown_box = crate::jitter::filter(shown, &t.x, intake.gains);
                 if let Some(img) = image {
                     t.learn_template(det_hog(&mut assoc.hogs, q.det, img, &d.bbox), p.appearance.template_keep);
                 }
@@ -667,6 +686,54 @@ fn adjust_by_neighbours(tracks: &mut [Track], before: &[(State, State, bool)], p
 /// (-0.6 to -0.9 HOTA, `loso.py --moving --sims --rates`, seeds 0-3), where the camera's
 /// estimate at those counts cost it nothing.
 const FOLLOW_MIN_TRACKS: usize = 8;
+
+/// The velocity most targets share: per axis the median over confident tracks (confirmed,
+/// matched last frame) when there are `FOLLOW_MIN_TRACKS` of them and it exceeds the camera's
+/// `DEADBAND` (a tenth of their median width a frame), else zero. That is a pan, and the
+/// velocity clamp `motion.v_max` then bounds each target's own motion about it: clamped as a
+/// whole, a pan of 8 px a frame stopped every track of a person narrower than 32 px short of
+/// it, the hidden ones falling behind (MOT17 runs panned / shaken, seeds 0-3: +0.23 / +0.21
+/// HOTA; still runs unchanged, where crowds seldom walk a tenth of a width a frame together).
+fn common_velocity(tracks: &[Track], p: &Params) -> State {
+    if p.camera.min_tracks == 0 {
+        return State::zeros();
+    }
+    let seen = |t: &&Track| t.state == TrackState::Strong && t.misses == 0 && t.hits > p.output.min_hits + 1;
+    let (mut n, mut least) = (0, f64::INFINITY);
+    for t in tracks.iter().filter(seen) {
+        n += 1;
+        least = least.min(t.x[2]);
+    }
+    if n < FOLLOW_MIN_TRACKS {
+        return State::zeros();
+    }
+    // The usual case, a still camera, without sorting: the median (the upper one, as `median`
+    // takes it) of n values lies above a bound only if n - n / 2 of them do, below minus it
+    // only if n / 2 + 1 do; within 0.7 of the band of the narrowest box in both axes, the
+    // common speed is within the band of the median width.
+    let bound = 0.7 * crate::camera::DEADBAND * least;
+    let mut beyond = [[0; 2]; 2];
+    for t in tracks.iter().filter(seen) {
+        for (k, b) in beyond.iter_mut().enumerate() {
+            b[0] += usize::from(t.v[k] > bound);
+            b[1] += usize::from(t.v[k] < -bound);
+        }
+    }
+    if beyond.iter().all(|b| b[0] < n - n / 2 && b[1] < n / 2 + 1) {
+        return State::zeros();
+    }
+    let mut buf = Vec::with_capacity(n);
+    let mut median_of = |f: fn(&Track) -> f64| {
+        buf.clear();
+        buf.extend(tracks.iter().filter(seen).map(f));
+        median(&mut buf)
+    };
+    let (cu, cv, w) = (median_of(|t| t.v[0]), median_of(|t| t.v[1]), median_of(|t| t.x[2]));
+    if (cu * cu + cv * cv).sqrt() < crate::camera::DEADBAND * w {
+        return State::zeros();
+    }
+    State::new(cu, cv, 0.0, 0.0)
+}
 
 /// A track that speaks for the camera: confirmed, and matched in this frame and the last
 /// (`matched_before`).
@@ -770,9 +837,11 @@ fn in_view(x: &State, image: &ImageView<'_>) -> bool {
 }
 
 /// A new track from an unmatched confident detection (eq. 22, second line), with its template
-/// (the detection's HoG, when there is a frame).
-fn birth(uid: u64, d: &Detection, feat: Option<&[f32]>, p: &Params) -> Track {
+/// (the detection's HoG, when there is a frame) and the common velocity, a camera's pan: a
+/// target first seen moves with it, as most do (zero for a still camera).
+fn birth(uid: u64, d: &Detection, feat: Option<&[f32]>, common: &State, p: &Params) -> Track {
     let mut t = Track::new(uid, &d.bbox, d.score, d.class_id);
+    t.v = *common;
     if let Some(feat) = feat {
         t.learn_template(feat, p.appearance.template_keep);
     }
@@ -1058,6 +1127,43 @@ mod tests {
         let on = Params::for_variant(Variant::Strengthen);
         let off = Params { camera: crate::params::Camera { min_tracks: 0, ..on.camera.clone() }, ..on.clone() };
         (on, off)
+    }
+
+    #[test]
+    fn the_velocity_clamp_bounds_a_targets_own_motion_not_the_pan() {
+        // Ten people 40 px wide standing in a row, panned 12 px a frame: more than
+        // `motion.v_max` (0.25 widths, 10 px) lets one target move on its own. Their tracks
+        // take the pan's whole speed, the one hidden for 20 frames keeps up with it, and one
+        // first seen mid-pan starts with it.
+        let p = Params::for_variant(Variant::Strengthen);
+        assert!(12.0 > p.motion.v_max * 40.0);
+        let mut tr = Tracker::new(p, 0).unwrap();
+        for f in 1..60u64 {
+            let mut dets: Vec<Detection> = (0..10)
+                .filter(|&k| k > 0 || f < 40)
+                .map(|k| Detection {
+                    bbox: Bbox::from_tlwh(100.0 + 80.0 * k as f64 + 12.0 * f as f64, 200.0, 40.0, 100.0),
+                    score: 0.9,
+                    class_id: 1,
+                })
+                .collect();
+            if f == 59 {
+                dets.push(Detection { bbox: Bbox::from_tlwh(100.0 + 12.0 * f as f64, 500.0, 40.0, 100.0), ..dets[0] });
+            }
+            tr.step(&FrameInput { frame: f, detections: &dets, image: None, image_size: Some((4000.0, 1000.0)) });
+        }
+        let born = tr.tracks().iter().find(|t| t.hits == 1).expect("the newcomer's track");
+        assert!((born.v[0] - 12.0).abs() < 0.1, "born with {}", born.v[0]);
+        let seen: Vec<&Track> = tr.tracks().iter().filter(|t| t.misses == 0 && t.hits > 1).collect();
+        assert_eq!(seen.len(), 9);
+        assert!(
+            seen.iter().all(|t| (t.v[0] - 12.0).abs() < 0.1),
+            "{:?}",
+            seen.iter().map(|t| t.v[0]).collect::<Vec<_>>()
+        );
+        let hidden = tr.tracks().iter().find(|t| t.uid == 1).expect("the hidden target's track");
+        assert_eq!(hidden.misses, 20);
+        assert!((hidden.x[0] - (120.0 + 12.0 * 59.0)).abs() < 0.1 * 40.0, "at {}", hidden.x[0]);
     }
 
     #[test]

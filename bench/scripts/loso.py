@@ -7,8 +7,10 @@ not lower that sequence's mean HOTA against the baseline by more than its tolera
 (runs.drop_tolerance).
 
 usage: loso.py NAME BASE V1 [V2 ...] [--variant super] [--seeds 0,1] [--set OTHER=VALUE ...] [--moving]
-               [--sims] [--rates]
+               [--sims] [--rates] [--builds]
   e.g. loso.py birth_containment 0 0.7     (the rule off, and on at its default)
+       loso.py build /tmp/before/gentrack target/release/gentrack --builds   (a change of code:
+       BASE and the values are `gentrack` binaries, built without and with it)
 
 Prints the per-sequence mean HOTA of every value, the value chosen with each sequence held out
 and what it does to that sequence, and the verdict. Exit status 0 when the best value over all
@@ -28,6 +30,8 @@ ap.add_argument('--tolerance', type=float, default=0.1,
 ap.add_argument('--sims', action='store_true', help='add synthetic crowd and barn runs (runs.sims)')
 ap.add_argument('--moving', action='store_true',
                 help='add the moving-camera runs: MOT17-02/04/09 x 3 detectors panned, zoomed, shaken and turned (runs.moving)')
+ap.add_argument('--builds', action='store_true',
+                help='BASE and the values are paths of gentrack binaries (NAME only labels them)')
 ap.add_argument('--rates', action='store_true',
                 help='add every run at half its frame rate (runs.subsampled): the same sequences, twice the motion a frame')
 a = ap.parse_args()
@@ -48,8 +52,10 @@ hota, per_seed = {}, {}
 for v in values:
     acc = {}
     per_seed[v] = []
+    if a.builds:
+        runs.BIN = v
     for s in seeds:
-        got = runs.evaluate(suite, variant=a.variant, seed=s, sets=a.set + [f'{a.name}={v}'])
+        got = runs.evaluate(suite, variant=a.variant, seed=s, sets=a.set + ([] if a.builds else [f'{a.name}={v}']))
         per_seed[v].append({name: m['HOTA'] for name, m in got.items()})
         for name, m in got.items():
             acc[name] = acc.get(name, 0.0) + m['HOTA'] / len(seeds)

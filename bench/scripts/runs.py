@@ -142,7 +142,8 @@ def camera_path(mode, frames, width, height, seed):
     pan: a slow sweep of a tenth of the width and back; zoom: in and out by 15 %; shake: a
     hand-held camera, a random walk of the velocity pulled back to the rest position; turn: a
     vehicle's camera yawing, a third of the width in 45 frames (up to 1.2 % of the width a
-    frame), every 150 frames, alternately left and right. `augmented` drops the boxes the
+    frame), every 150 frames, alternately left and right; swerve: the same turn in 15 frames
+    (up to 3.5 %, 67 px a frame at 1920; not in `MOVES`). `augmented` drops the boxes the
     view leaves."""
     import math, random
     rng = random.Random(seed)
@@ -153,10 +154,10 @@ def camera_path(mode, frames, width, height, seed):
             out.append((1.0, 0.1 * width * math.sin(2 * math.pi * f / 150 + phase), 0.02 * height * math.sin(2 * math.pi * f / 90 + phase)))
         elif mode == 'zoom':
             out.append((1.0 + 0.15 * math.sin(2 * math.pi * f / 200 + phase), 0.0, 0.0))
-        elif mode == 'turn':
+        elif mode in ('turn', 'swerve'):
             # Each turn eases in and out (a raised cosine), so the speed peaks mid-turn.
             k, t = divmod((f + int(phase / (2 * math.pi) * 150)) % 300, 150)
-            x = min(t / 45.0, 1.0)
+            x = min(t / (45.0 if mode == 'turn' else 15.0), 1.0)
             step = 0.5 - 0.5 * math.cos(math.pi * x)
             out.append((1.0, width / 3 * (step if k == 0 else 1.0 - step) - width / 6, 0.0))
         elif mode == 'shake':
