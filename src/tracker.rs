@@ -698,7 +698,7 @@ fn common_velocity(tracks: &[Track], p: &Params) -> State {
     if p.camera.min_tracks == 0 {
         return State::zeros();
     }
-    let seen = |t: &&Track| t.state == TrackState::Strong && t.misses == 0 && t.hits > p.output.min_hits + 1;
+    let seen = |t: &&Track| confident(t, t.misses == 0, p);
     let (mut n, mut least) = (0, f64::INFINITY);
     for t in tracks.iter().filter(seen) {
         n += 1;
