@@ -35,6 +35,8 @@ ap.add_argument('--builds', action='store_true',
 ap.add_argument('--rates', action='store_true',
                 help='add every run at half its frame rate (runs.subsampled): the same sequences, twice the motion a frame')
 a = ap.parse_args()
+if a.builds:
+    runs.BIN = a.base  # the sims are made by the baseline build (any build makes the same)
 suite = list(runs.RUNS)
 if a.rates:
     suite += [runs.subsampled(r, 2, tempfile.mkdtemp()) for r in runs.RUNS]
