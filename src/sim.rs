@@ -8,6 +8,8 @@
 //!
 //! The detector misses in bursts (a per-target bad state), misses occluded targets more often,
 //! jitters boxes in proportion to their size, adds false positives, and reports confidences.
+//! Its boxes end at the image border, as a real detector's do (it sees only what is in view),
+//! while the ground truth of a target partly out of view goes on past it, as MOT17's does.
 //!
 //! The camera may move ([`CameraPath`]): the scene plays out in world coordinates, and each
 //! frame's view maps them into the image by a similarity about the image centre. Ground truth,
@@ -472,6 +474,9 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
                 h: (b.h * (1.0 + rng.normal() * 0.05)).max(4.0),
             };
             let score = clamp01(0.35 + 0.5 * vis + rng.normal() * 0.08).max(0.05);
+            // A detector sees only what is in the image: its box ends at the border (MOT17's
+            // public detections lie within [1, W + 2]), while the ground truth goes on past it.
+            let jb = clip_to(&jb, wf, hf);
             if !hidden {
                 frame.detections.push(Detection { bbox: jb, score, class_id: g.class_id });
             }
@@ -488,6 +493,14 @@ pub fn generate_in(scene: Scene, frames: usize, seed: u64, camera: CameraPath, c
         out.push(frame);
     }
     Sequence { scene, width, height, fps, frames: out, views, seed, conditions, posts }
+}
+
+/// The part of `b` inside a `w` x `h` image (at least 4 pixels a side).
+fn clip_to(b: &Bbox, w: f64, h: f64) -> Bbox {
+    let (x0, y0) = ((b.u - b.w / 2.0).max(0.0), (b.v - b.h / 2.0).max(0.0));
+    let (x1, y1) = ((b.u + b.w / 2.0).min(w), (b.v + b.h / 2.0).min(h));
+    let (cw, ch) = ((x1 - x0).max(4.0), (y1 - y0).max(4.0));
+    Bbox { u: x0 + cw / 2.0, v: y0 + ch / 2.0, w: cw, h: ch }
 }
 
 /// Moves each group member by its leader's step, pulled a tenth of the way to its place

@@ -217,7 +217,8 @@ impl Tracker {
                 // level, 11 % fewer instructions on the crowd; see bench/README.md). And only
                 // where the frame shows it: see `in_view`.
                 template: t.template.as_deref().filter(|_| {
-                    (t.misses > 0 || starts[i] < starts[i + 1]) && image.is_some_and(|img| in_view(&predicted[i], &img))
+                    (t.misses > 0 || starts[i] < starts[i + 1])
+                        && image.is_some_and(|img| in_view(&predicted[i], size_of(&img)))
                 }),
                 image: image.as_ref(),
                 neighbours: if super_ { &flat[starts[i]..starts[i + 1]] } else { &[] },
@@ -314,7 +315,7 @@ impl Tracker {
         }
         let drifting = follow_drift(&mut self.tracks, &plans, &before, &mut self.drift, p);
         follow_camera(&mut self.tracks, &plans, &before, p, drifting);
-        let image_size = input.image_size.or_else(|| image.map(|i| (i.width() as f64, i.height() as f64)));
+        let image_size = input.image_size.or_else(|| image.as_ref().map(size_of));
         if let Some(size) = image_size {
             entrance_penalty(&mut self.tracks, size, p);
         }
@@ -347,7 +348,7 @@ impl Tracker {
                 self.next_uid += 1;
             }
         }
-        let out = self.report();
+        let out = self.report(image_size);
         if let Some(tr) = trace {
             // Births, then every record with the ids and reports of this step.
             traced.extend(self.tracks.iter().filter(|t| t.state == TrackState::New).map(|t| trace_of(input.frame, t)));
@@ -387,12 +388,15 @@ fn trace_of(frame: u64, t: &Track) -> TrackTrace {
 
 impl Tracker {
     /// The tracks the output policy reports after this step, ordered by id; a track gets its
-    /// id when first reported.
-    fn report(&mut self) -> Vec<TrackOutput> {
+    /// id when first reported. With the image's size known, a weak track is reported only
+    /// while half its box is in the image (`in_view`).
+    fn report(&mut self, image_size: Option<(f64, f64)>) -> Vec<TrackOutput> {
         let policy = &self.params.output;
         let warmup = self.frames_seen <= policy.min_hits as u64;
         let mut out = Vec::with_capacity(self.tracks.len());
-        for t in self.tracks.iter_mut().filter(|t| policy.reports(t, warmup)) {
+        // A weak track more than half out of the image has left the view (see `in_view`).
+        let gone = |t: &Track| t.state == TrackState::Weak && image_size.is_some_and(|size| !in_view(&t.x, size));
+        for t in self.tracks.iter_mut().filter(|t| policy.reports(t, warmup) && !gone(t)) {
             let id = *t.id.get_or_insert_with(|| {
                 self.next_id += 1;
                 self.next_id - 1
@@ -435,7 +439,7 @@ impl Tracker {
         self.thumb = Some(next);
         let w = moved?;
         // How far the warp moves the frame's corners, the farthest.
-        let (fw, fh) = (img.width() as f64, img.height() as f64);
+        let (fw, fh) = size_of(img);
         let reach = |d: f64, size: f64| d.abs().max(((w.s - 1.0) * size + d).abs());
         (reach(w.du, fw).hypot(reach(w.dv, fh)) >= DEADBAND).then_some(w)
     }
@@ -533,7 +537,7 @@ fn reidentify(
     // A track whose predicted centre has left the image stands for a target that walked out of
     // view: a detection inside is someone else. (The centre, not half the box as `in_view`
     // asks of appearance.)
-    let (w, h) = (img.width() as f64, img.height() as f64);
+    let (w, h) = size_of(img);
     let centre_inside = |x: &State| (0.0..=w).contains(&x[0]) && (0.0..=h).contains(&x[1]);
     let lost: Vec<usize> = (0..tracks.len())
         .filter(|&i| {
@@ -824,14 +828,25 @@ fn entrance_penalty(tracks: &mut [Track], (w, h): (f64, f64), p: &Params) {
     }
 }
 
+/// An image's width and height.
+fn size_of(image: &ImageView<'_>) -> (f64, f64) {
+    (image.width() as f64, image.height() as f64)
+}
+
 /// True when at least half of the box `x` lies inside the image: only then can its pixels
 /// vouch for a target. Beyond the border the HoG is taken from the clamped edge columns, which
 /// look like the template of a target that left: on fresh sims with frames, tracks of people
 /// who had walked out were recovered (eq. 25) there for 40 frames. Half is the natural line;
 /// a quarter and three quarters track within 0.04 HOTA of it, the whole box in view costs
 /// 0.5-1.5 (barn cows stand at the border).
-fn in_view(x: &State, image: &ImageView<'_>) -> bool {
-    let (w, h) = (image.width() as f64, image.height() as f64);
+///
+/// The same line ends the report of a weak track (see [`Tracker::report`]): a detector's box
+/// stops at the border (MOT17's public detections all lie within the image), so a box more
+/// than half outside was carried there by a velocity measured on shrinking, clipped boxes,
+/// and the target it stood for has left the view. On MOT17 three in four weak boxes that
+/// crossed the border matched no ground truth (half of all weak boxes on MOT17-05, a walking
+/// camera).
+fn in_view(x: &State, (w, h): (f64, f64)) -> bool {
     let b = Bbox::from_state(x);
     b.intersection(&Bbox { u: w / 2.0, v: h / 2.0, w, h }) >= 0.5 * b.w * b.h
 }
@@ -1058,7 +1073,7 @@ mod tests {
         let buf = vec![0u8; 100 * 50 * 3];
         let img = ImageView::new(&buf, 100, 50, 300, crate::PixelFormat::Rgb8).unwrap();
         // A 20 x 10 box with its centre at u: inside, a third out, half out, more than half out.
-        let at = |u: f64| in_view(&State::new(u, 25.0, 20.0, 10.0), &img);
+        let at = |u: f64| in_view(&State::new(u, 25.0, 20.0, 10.0), size_of(&img));
         assert!(at(50.0) && at(3.4) && at(100.0));
         assert!(!at(-0.1) && !at(100.1) && !at(-30.0));
         // A missed track whose prediction has mostly left the image gets no appearance evidence.
@@ -1274,5 +1289,29 @@ mod tests {
             assert_eq!(tr.tracks()[0].state, TrackState::Weak);
             assert_eq!(!out.tracks.is_empty(), reported, "gate {gate}");
         }
+    }
+
+    #[test]
+    fn a_weak_track_more_than_half_out_of_the_image_is_not_reported() {
+        // Walks right at 4 px a frame, seen for 10 frames, then hidden: its box crosses the
+        // border of a 170 px wide image at frame 13 and is more than half out from frame 16.
+        let lists = |f: u64| if f <= 10 { vec![det(100.0 + 4.0 * f as f64, 30.0)] } else { vec![] };
+        let mut p = Params::for_variant(Variant::Simple);
+        (p.output.innovation, p.output.weak_frames) = (1.0, 30);
+        let size = (170.0, 100.0);
+        let (mut tr, mut blind) = (Tracker::new(p.clone(), 1).unwrap(), Tracker::new(p, 1).unwrap());
+        let mut seen = [false; 2];
+        for f in 1..=20u64 {
+            let out = tr.step(&FrameInput { frame: f, detections: &lists(f), image: None, image_size: Some(size) });
+            let all = blind.step(&FrameInput { frame: f, detections: &lists(f), image: None, image_size: None });
+            let t = &tr.tracks()[0];
+            if f > 10 && t.state == TrackState::Weak {
+                let inside = in_view(&t.x, size);
+                assert_eq!(!out.tracks.is_empty(), inside, "frame {f}");
+                assert!(!all.tracks.is_empty(), "without the image's size every weak track is reported");
+                seen[inside as usize] = true;
+            }
+        }
+        assert_eq!(seen, [true, true]);
     }
 }

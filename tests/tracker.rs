@@ -138,9 +138,11 @@ fn a_cow_that_comes_back_keeps_its_id() {
 }
 
 // Measured with the reported boxes filtered by the measured jitter (`output.min_gain`): the
-// sims' jittered boxes gain about 3 HOTA from it.
-const CROWD_HOTA: f64 = 85.7;
-const CROWD_IDF1: f64 = 95.7;
+// sims' jittered boxes gain about 3 HOTA from it. The crowd's since the sim's detector clips
+// its boxes at the image border, as a real one does (85.7 / 95.7 before: the ground truth
+// of a person half out of view goes on past the border).
+const CROWD_HOTA: f64 = 80.9;
+const CROWD_IDF1: f64 = 91.9;
 const BARN_HOTA: f64 = 87.2;
 const BARN_IDF1: f64 = 98.2;
 
