@@ -22,6 +22,7 @@
 
 pub mod appearance;
 pub mod association;
+pub mod border;
 pub mod camera;
 pub mod choice;
 pub mod eval;

@@ -55,6 +55,9 @@ pub struct Track {
     /// The box reported while matched: the detections filtered by the detector's measured
     /// jitter (the `jitter` module).
     pub shown_box: State,
+    /// Width and height of its last detection the image border did not cut (0 before one):
+    /// the size a cut box is reported at (`border::complete`).
+    pub extent: [f64; 2],
 }
 
 /// Weight of the newest match in the running innovation mean.
@@ -83,6 +86,7 @@ impl Track {
             recovered: false,
             innovation: 0.0,
             shown_box: x,
+            extent: [0.0; 2],
         }
     }
 

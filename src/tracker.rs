@@ -3,6 +3,7 @@
 
 use crate::appearance::{cosine, hog, HogLayout, ImageView};
 use crate::association::{assign, motion_cost_with, motion_cost_within, Pair};
+use crate::border::{self, in_view};
 use crate::fanout::per_track_chunks;
 use crate::fanout::{Fanout, Sequential};
 use crate::fitness::Neighbour;
@@ -307,7 +308,8 @@ impl Tracker {
         }
         let before: Vec<(State, State, bool)> = self.tracks.iter().map(|t| (t.x, t.v, t.misses == 0)).collect();
         let gains = self.jitter.gains(p.output.min_gain);
-        let intake = Intake { gains, common };
+        let image_size = input.image_size.or_else(|| image.as_ref().map(size_of));
+        let intake = Intake { gains, common, size: image_size };
         let samples = update(&mut self.tracks, &mut assoc, &plans, &dets, image.as_ref(), &intake, p);
         samples.iter().for_each(|s| self.jitter.add(s));
         if p.variant == Variant::Super {
@@ -315,7 +317,6 @@ impl Tracker {
         }
         let drifting = follow_drift(&mut self.tracks, &plans, &before, &mut self.drift, p);
         follow_camera(&mut self.tracks, &plans, &before, p, drifting);
-        let image_size = input.image_size.or_else(|| image.as_ref().map(size_of));
         if let Some(size) = image_size {
             entrance_penalty(&mut self.tracks, size, p);
         }
@@ -344,7 +345,11 @@ impl Tracker {
         for (di, d) in dets.iter().enumerate() {
             if !assoc.det_used[di] && d.score >= p.birth.min_conf {
                 let feat = image.as_ref().map(|img| det_hog(&mut assoc.hogs, di, img, &d.bbox));
-                self.tracks.push(birth(self.next_uid, d, feat, &intake.common, p));
+                let mut t = birth(self.next_uid, d, feat, &intake.common, p);
+                if let Some(size) = image_size {
+                    border::note(&mut t.extent, &d.bbox, size);
+                }
+                self.tracks.push(t);
                 self.next_uid += 1;
             }
         }
@@ -403,7 +408,7 @@ impl Tracker {
             });
             out.push(TrackOutput {
                 id,
-                bbox: t.shown(),
+                bbox: image_size.map_or(t.shown(), |size| border::complete(&t.shown(), t.extent, size)),
                 score: t.score,
                 class_id: t.class_id,
                 state: t.state,
@@ -627,6 +632,8 @@ impl Looks {
 struct Intake {
     gains: [f64; 4],
     common: State,
+    /// The image's size, when known: where the border cuts detections.
+    size: Option<(f64, f64)>,
 }
 
 /// Strong updates (eq. 22) of matched tracks, with their templates, and weak
@@ -649,6 +656,9 @@ fn update(
                 t.observe_innovation(q.motion);
                 let shown = (t.misses == 0).then(|| predict(&t.shown_box, &t.v, p));
                 t.strong(&d.bbox, d.score, d.class_id, &intake.common, p);
+                if let Some(size) = intake.size {
+                    border::note(&mut t.extent, &d.bbox, size);
+                }
                 let h = &t.history;
                 let n = h.len();
                 if n >= 4 && h[n - 1].0 - h[n - 4].0 == 3 {
@@ -831,24 +841,6 @@ fn entrance_penalty(tracks: &mut [Track], (w, h): (f64, f64), p: &Params) {
 /// An image's width and height.
 fn size_of(image: &ImageView<'_>) -> (f64, f64) {
     (image.width() as f64, image.height() as f64)
-}
-
-/// True when at least half of the box `x` lies inside the image: only then can its pixels
-/// vouch for a target. Beyond the border the HoG is taken from the clamped edge columns, which
-/// look like the template of a target that left: on fresh sims with frames, tracks of people
-/// who had walked out were recovered (eq. 25) there for 40 frames. Half is the natural line;
-/// a quarter and three quarters track within 0.04 HOTA of it, the whole box in view costs
-/// 0.5-1.5 (barn cows stand at the border).
-///
-/// The same line ends the report of a weak track (see [`Tracker::report`]): a detector's box
-/// stops at the border (MOT17's public detections all lie within the image), so a box more
-/// than half outside was carried there by a velocity measured on shrinking, clipped boxes,
-/// and the target it stood for has left the view. On MOT17 three in four weak boxes that
-/// crossed the border matched no ground truth (half of all weak boxes on MOT17-05, a walking
-/// camera).
-fn in_view(x: &State, (w, h): (f64, f64)) -> bool {
-    let b = Bbox::from_state(x);
-    b.intersection(&Bbox { u: w / 2.0, v: h / 2.0, w, h }) >= 0.5 * b.w * b.h
 }
 
 /// A new track from an unmatched confident detection (eq. 22, second line), with its template
@@ -1313,5 +1305,26 @@ mod tests {
             }
         }
         assert_eq!(seen, [true, true]);
+    }
+
+    #[test]
+    fn a_box_the_border_cuts_is_reported_at_the_targets_size() {
+        // 20 px wide, walking right at 4 px a frame into the border of a 170 px wide image;
+        // the detector's box ends at the border, as a real one's does.
+        let cut = |f: u64| {
+            let x = 100.0 + 4.0 * f as f64;
+            Detection { bbox: Bbox::from_tlwh(x, 30.0, (170.0 - x).min(20.0), 40.0), score: 0.9, class_id: 1 }
+        };
+        let mut tr = Tracker::new(Params::for_variant(Variant::Simple), 1).unwrap();
+        for f in 1..=16u64 {
+            let d = [cut(f)];
+            let out = tr.step(&FrameInput { frame: f, detections: &d, image: None, image_size: Some((170.0, 100.0)) });
+            if f > 2 {
+                let b = out.tracks[0].bbox;
+                assert!((b.w - 20.0).abs() < 1.0, "frame {f}: width {} for a detection {} wide", b.w, d[0].bbox.w);
+                let right = d[0].bbox.u + d[0].bbox.w / 2.0;
+                assert!(f < 14 || b.u + b.w / 2.0 > right + 5.0, "frame {f}: the box reaches past the border");
+            }
+        }
     }
 }
