@@ -52,18 +52,22 @@ pub fn note(extent: &mut [f64; 2], det: &Bbox, size: (f64, f64)) {
 /// target does. A box touching both sides is left as it is.
 pub fn complete(b: &Bbox, extent: [f64; 2], size: (f64, f64)) -> Bbox {
     let [l, r, t, bo] = touches(b, size);
-    let mut out = *b;
-    if l != r && extent[0] > b.w {
-        let inner = if l { b.u + b.w / 2.0 } else { b.u - b.w / 2.0 };
-        out.w = extent[0];
-        out.u = if l { inner - out.w / 2.0 } else { inner + out.w / 2.0 };
+    let (u, w) = restore(b.u, b.w, l, r, extent[0]);
+    let (v, h) = restore(b.v, b.h, t, bo, extent[1]);
+    Bbox { u, v, w, h }
+}
+
+/// One axis of [`complete`]: the centre and length of a box whose low or high end (`low`,
+/// `high`) touches the border, grown to `extent` about its inner end.
+fn restore(centre: f64, len: f64, low: bool, high: bool, extent: f64) -> (f64, f64) {
+    if low == high || extent <= len {
+        return (centre, len);
     }
-    if t != bo && extent[1] > b.h {
-        let inner = if t { b.v + b.h / 2.0 } else { b.v - b.h / 2.0 };
-        out.h = extent[1];
-        out.v = if t { inner - out.h / 2.0 } else { inner + out.h / 2.0 };
+    if low {
+        (centre + len / 2.0 - extent / 2.0, extent)
+    } else {
+        (centre - len / 2.0 + extent / 2.0, extent)
     }
-    out
 }
 
 #[cfg(test)]

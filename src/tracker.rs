@@ -346,7 +346,7 @@ impl Tracker {
             if !assoc.det_used[di] && d.score >= p.birth.min_conf {
                 let feat = image.as_ref().map(|img| det_hog(&mut assoc.hogs, di, img, &d.bbox));
                 let mut t = birth(self.next_uid, d, feat, &intake.common, p);
-                if let Some(size) = image_size {
+                if let Some(size) = intake.size {
                     border::note(&mut t.extent, &d.bbox, size);
                 }
                 self.tracks.push(t);
