@@ -67,38 +67,72 @@ pub struct FitnessTerms {
     pub appearance: f64,
 }
 
-/// One particle of a swarm.
-#[derive(Default)]
-struct Particle {
-    x: State,
-    vel: State,
-    /// Position before the last move (the exploration term compares against it).
-    prev_x: State,
-    /// Box diagonal at `prev_x`.
-    prev_diag: f64,
-    /// Squared norm of the HoG vector at `prev_x` (kept from its cosine with the template).
-    prev_norm: f64,
-    pbest: State,
-    pbest_f: f64,
-    pbest_terms: FitnessTerms,
-}
-
 /// Runs Alg. 1 on `particles` and resamples them in place: the refined particles (personal
 /// bests after resampling) are what enter the cost matrix.
 /// Deterministic given `rng`.
 pub fn optimise(particles: &mut [State], ctx: &SwarmContext<'_>, p: &Params, rng: &mut Stream) -> SwarmResult {
-    SWARM.with_borrow_mut(|sw| run(particles, sw, ctx, p, rng))
+    SWARM.with_borrow_mut(|blocks| run(particles, blocks, ctx, p, rng))
 }
 
 thread_local! {
-    /// The swarm's state, one buffer a thread reused for every target (no allocation per
-    /// swarm; a buffer's contents never outlive one call, so results do not depend on it).
-    static SWARM: std::cell::RefCell<Vec<Particle>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// The swarm's blocks, one buffer a thread reuses for every target (no allocation per
+    /// swarm; nothing in it outlives one call, so results do not depend on it).
+    static SWARM: std::cell::RefCell<Vec<Block>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Particles to a [`Block`]: two, one x86-64 vector register of f64, so the defaults' six
+/// particles fill three blocks with no lane to spare (blocks of eight: 9 % slower on
+/// MOT17-04, Super).
+const W: usize = 2;
+/// One number of each particle of a block.
+type Lane = [f64; W];
+
+/// [`W`] particles field by field (struct of arrays): each step of the fitness and of the
+/// move is a loop of fixed length over a block's lanes, which the compiler turns into
+/// vector instructions with no remainder or overlap checks (slices of the swarm's length
+/// took more instructions than one particle at a time). Every lane sees the operations one
+/// particle would, in the same order, so the values are the same as a particle at a time
+/// (MOT17-04 Super: 22 % less time a step). Lanes past the swarm's last particle copy it
+/// and are never read.
+#[derive(Clone, Copy, Default)]
+struct Block {
+    /// Position (u, v, w, h).
+    x: [Lane; 4],
+    vel: [Lane; 4],
+    /// Position before the last move (the exploration term compares against it).
+    prev: [Lane; 4],
+    pbest: [Lane; 4],
+    /// The personal best's fitness and its terms (history, exploration, social, appearance).
+    pbest_f: Lane,
+    pbest_terms: [Lane; 4],
+    /// Box diagonal at `prev`.
+    prev_diag: Lane,
+    /// Squared norm of the HoG vector at `prev` (kept from its cosine with the template).
+    prev_norm: Lane,
+    /// One evaluation's box diagonals, appearance similarities (to the template, to the
+    /// previous position) and fitness terms.
+    diag: Lane,
+    fs_h: Lane,
+    fs_p: Lane,
+    fh: Lane,
+    fp: Lane,
+    fi: Lane,
+    /// The social term's two running sums (even and odd neighbours).
+    near: [Lane; 2],
+    /// One move's random coefficients, r_p and r_g of each axis.
+    draws: [Lane; 8],
+}
+
+/// Particle `s` of `lanes` (four, one per axis) in `blocks`.
+fn state_of(blocks: &[Block], s: usize, lanes: impl Fn(&Block) -> &[Lane; 4]) -> State {
+    let l = lanes(&blocks[s / W]);
+    let k = s % W;
+    State::new(l[0][k], l[1][k], l[2][k], l[3][k])
 }
 
 fn run(
     particles: &mut [State],
-    sw: &mut Vec<Particle>,
+    blocks: &mut Vec<Block>,
     ctx: &SwarmContext<'_>,
     p: &Params,
     rng: &mut Stream,
@@ -111,18 +145,22 @@ fn run(
     let lambda_s = if appearance.is_some() { p.fitness.lambda_s } else { 0.0 };
     let ref_box = Bbox::from_state(&ctx.reference);
     let n = particles.len();
-    // Field by field into the kept buffer: a whole `Particle` built and copied in took a
-    // memcpy call each (3 % of Super's step on MOT17-04, perf).
-    sw.resize_with(n, Particle::default);
-    for (q, s) in sw.iter_mut().zip(particles.iter()) {
-        q.x = *s;
-        q.vel = State::zeros();
-        q.prev_x = *s;
-        q.prev_diag = 0.0;
-        q.prev_norm = 0.0;
-        q.pbest = *s;
-        q.pbest_f = f64::NEG_INFINITY;
-        q.pbest_terms = FitnessTerms::default();
+    // The buffer only grows: a block's scratch lanes are written before they are read, and
+    // the padding lanes' random coefficients, left from an earlier swarm, move only lanes
+    // no one reads.
+    if blocks.len() < n.div_ceil(W) {
+        blocks.resize(n.div_ceil(W), Block::default());
+    }
+    let blocks = &mut blocks[..n.div_ceil(W)];
+    for (k, b) in blocks.iter_mut().enumerate() {
+        for i in 0..W {
+            let s = particles[(k * W + i).min(n - 1)];
+            for j in 0..4 {
+                (b.x[j][i], b.vel[j][i], b.prev[j][i], b.pbest[j][i]) = (s[j], 0.0, s[j], s[j]);
+            }
+        }
+        (b.pbest_f, b.prev_diag, b.prev_norm) = ([f64::NEG_INFINITY; W], [0.0; W], [0.0; W]);
+        b.pbest_terms = [[0.0; W]; 4];
     }
     // HoG buffers only when appearance is used.
     let mut feats: Vec<[Vec<f32>; 2]> =
@@ -151,90 +189,178 @@ fn run(
         let region = Bbox { u: (lo_x + hi_x) / 2.0, v: (lo_y + hi_y) / 2.0, w: hi_x - lo_x, h: hi_y - lo_y };
         Patch::new(img, &region, patch_step(&ref_box, &ctx.layout))
     });
-
-    // Fitness of particle `q` at its current position. The particle's own box diagonal is
-    // computed once and kept for the next iteration's exploration term (same values as
-    // `fitness::motion`, fewer square roots).
-    let mut evaluate = |q: &mut Particle, feat: Option<&mut [Vec<f32>; 2]>, first: bool| -> FitnessTerms {
-        let b = Bbox::from_state(&q.x);
-        let pb = Bbox::from_state(&q.prev_x);
-        let diag = b.diagonal();
-        let prev_diag = if first { diag } else { q.prev_diag };
-        q.prev_diag = diag;
-        let (fs_h, fs_p) = match (appearance, patch.as_mut(), feat) {
-            (Some((_, t)), Some(patch), Some([feat, prev_feat])) => {
-                // The template's and the previous vector's squared norms are kept, so each
-                // cosine costs one product sum (the same values as `cosine`).
-                hog_patch(patch, &b, &ctx.layout, feat);
-                if first {
-                    let (dot, na) = dot_and_norm(feat, t);
-                    q.prev_norm = na;
-                    (cosine_from(dot, na, t_norm), 1.0)
-                } else {
-                    let (dot_t, dot_p, na) = dots_and_norm(feat, t, prev_feat);
-                    let fs_p = cosine_from(dot_p, na, q.prev_norm);
-                    q.prev_norm = na;
-                    (cosine_from(dot_t, na, t_norm), fs_p)
-                }
-            }
-            _ => (0.0, 0.0),
-        };
-        let fh = fitness::combined(lambda_s, fs_h, fitness::motion_from(b.state_distance(&ref_box), diag + ref_diag));
-        // A particle that has not moved is at distance 0 from where it was: motion fitness 1.
-        let fm_p = if first { 1.0 } else { fitness::motion_from(b.state_distance(&pb), diag + prev_diag) };
-        let fp = fitness::combined(lambda_s, fs_p, fm_p);
-        let fi = if si > 0.0 {
-            let v = q.x - ctx.previous;
-            fitness::social(&q.x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.fitness.xi_p)
-        } else {
-            0.0
-        };
-        FitnessTerms { total: sh * fh + sp * fp + si * fi, history: fh, exploration: fp, social: fi, appearance: fs_h }
-    };
+    let (r0, r1, r2, r3) = (ref_box.u, ref_box.v, ref_box.w, ref_box.h);
+    // The social term's reach (eq. 29).
+    let reach = (2.0 * ctx.eps_nei).max(1e-9);
 
     let mut best_fh = f64::NEG_INFINITY;
     for it in 0..=p.pso.iterations {
+        let first = it == 0;
+        // Appearance, one particle at a time: the template's and the previous vector's
+        // squared norms are kept, so each cosine costs one product sum.
+        if let (Some((_, t)), Some(patch)) = (appearance, patch.as_mut()) {
+            for (s, [feat, prev_feat]) in feats.iter_mut().enumerate() {
+                let (b, k) = (&mut blocks[s / W], s % W);
+                let x = Bbox { u: b.x[0][k], v: b.x[1][k], w: b.x[2][k], h: b.x[3][k] };
+                hog_patch(patch, &x, &ctx.layout, feat);
+                if first {
+                    let (dot, na) = dot_and_norm(feat, t);
+                    b.prev_norm[k] = na;
+                    (b.fs_h[k], b.fs_p[k]) = (cosine_from(dot, na, t_norm), 1.0);
+                } else {
+                    let (dot_t, dot_p, na) = dots_and_norm(feat, t, prev_feat);
+                    b.fs_p[k] = cosine_from(dot_p, na, b.prev_norm[k]);
+                    b.prev_norm[k] = na;
+                    b.fs_h[k] = cosine_from(dot_t, na, t_norm);
+                }
+            }
+        } else {
+            for b in blocks.iter_mut() {
+                (b.fs_h, b.fs_p) = ([0.0; W], [0.0; W]);
+            }
+        }
+        for b in blocks.iter_mut() {
+            let [x0, x1, x2, x3] = &b.x;
+            for k in 0..W {
+                b.diag[k] = (x2[k] * x2[k] + x3[k] * x3[k]).sqrt();
+            }
+            // History (eq. 15) against the reference, exploration (eq. 16) against where
+            // each particle was; one that has not moved yet is at distance 0: fitness 1.
+            for k in 0..W {
+                let (du, dv, dw, dh) = (x0[k] - r0, x1[k] - r1, x2[k] - r2, x3[k] - r3);
+                let distance = (du * du + dv * dv + dw * dw + dh * dh).sqrt();
+                let fm = fitness::motion_from(distance, b.diag[k] + ref_diag);
+                b.fh[k] = fitness::combined(lambda_s, b.fs_h[k], fm);
+            }
+            let [p0, p1, p2, p3] = &b.prev;
+            for k in 0..W {
+                let fm = if first {
+                    1.0
+                } else {
+                    let (du, dv, dw, dh) = (x0[k] - p0[k], x1[k] - p1[k], x2[k] - p2[k], x3[k] - p3[k]);
+                    let distance = (du * du + dv * dv + dw * dw + dh * dh).sqrt();
+                    fitness::motion_from(distance, b.diag[k] + b.prev_diag[k])
+                };
+                b.fp[k] = fitness::combined(lambda_s, b.fs_p[k], fm);
+            }
+            b.prev_diag = b.diag;
+            // Social (eq. 29, Super). Without its velocity share (the default), the mean
+            // of the distances to the neighbours, each capped at the reach, summed as
+            // `fitness::social` sums them (even and odd neighbours apart).
+            if si <= 0.0 {
+                b.fi = [0.0; W];
+            } else if ctx.neighbours.is_empty() {
+                b.fi = [1.0; W];
+            } else if p.fitness.xi_p >= 1.0 {
+                b.near = [[0.0; W]; 2];
+                for (m, nb) in ctx.neighbours.iter().enumerate() {
+                    let (n0, n1, n2, n3) = (nb.x[0], nb.x[1], nb.x[2], nb.x[3]);
+                    let acc = &mut b.near[m % 2];
+                    for k in 0..W {
+                        let (d0, d1, d2, d3) = (x0[k] - n0, x1[k] - n1, x2[k] - n2, x3[k] - n3);
+                        // nalgebra's order for a 4-vector's squared norm.
+                        let sq = (d0 * d0 + d2 * d2) + (d1 * d1 + d3 * d3);
+                        acc[k] += sq.sqrt().min(reach);
+                    }
+                }
+                let count = ctx.neighbours.len() as f64;
+                for k in 0..W {
+                    b.fi[k] = (b.near[0][k] + b.near[1][k]) / (reach * count);
+                }
+            } else {
+                for k in 0..W {
+                    let x = State::new(x0[k], x1[k], x2[k], x3[k]);
+                    let v = x - ctx.previous;
+                    b.fi[k] = fitness::social(&x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.fitness.xi_p);
+                }
+            }
+        }
+        // Personal bests, every lane at once, selected by bit masks: which particles
+        // improve is as good as random, and a branch on it was mispredicted (a sixth of
+        // Super's mispredicted branches on MOT17-04, callgrind).
+        for b in blocks.iter_mut() {
+            let mut total = [0.0; W];
+            let mut better = [0u64; W];
+            for k in 0..W {
+                total[k] = sh * b.fh[k] + sp * b.fp[k] + si * b.fi[k];
+                better[k] = 0u64.wrapping_sub(u64::from(total[k] > b.pbest_f[k]));
+            }
+            let pick = |to: &mut Lane, from: &Lane| {
+                for k in 0..W {
+                    to[k] = f64::from_bits((from[k].to_bits() & better[k]) | (to[k].to_bits() & !better[k]));
+                }
+            };
+            pick(&mut b.pbest_f, &total);
+            for j in 0..4 {
+                pick(&mut b.pbest[j], &b.x[j]);
+            }
+            let t = &mut b.pbest_terms;
+            for (to, from) in t.iter_mut().zip([&b.fh, &b.fp, &b.fi, &b.fs_h]) {
+                pick(to, from);
+            }
+        }
+        // The swarm's best particle, the first of the highest (`g_f` is always g's
+        // personal best: a personal best only rises).
+        let mut g_f = blocks[g / W].pbest_f[g % W];
         for s in 0..n {
-            let e = evaluate(&mut sw[s], feats.get_mut(s), it == 0);
-            if e.history > best_fh {
-                best_fh = e.history;
+            let (b, k) = (&blocks[s / W], s % W);
+            if b.fh[k] > best_fh {
+                best_fh = b.fh[k];
             }
-            let q = &mut sw[s];
-            if e.total > q.pbest_f {
-                q.pbest_f = e.total;
-                q.pbest_terms = e;
-                q.pbest = q.x;
-            }
-            if sw[s].pbest_f > sw[g].pbest_f {
-                g = s;
+            if b.pbest_f[k] > g_f {
+                (g, g_f) = (s, b.pbest_f[k]);
             }
         }
         if it == p.pso.iterations {
             break;
         }
-        let best = sw[g].pbest;
-        for (s, q) in sw.iter_mut().enumerate() {
-            q.prev_x = q.x;
-            if let Some([feat, prev_feat]) = feats.get_mut(s) {
-                std::mem::swap(prev_feat, feat);
-            }
+        // The move: the random coefficients drawn particle by particle, axis by axis (the
+        // stream's order), then every lane moved at once.
+        for s in 0..n {
+            let (b, k) = (&mut blocks[s / W], s % W);
             for j in 0..4 {
-                let (rp, rg) = rng.uniform_pair();
-                q.vel[j] = p.pso.eta * q.vel[j]
-                    + rp * p.pso.phi_p * (q.pbest[j] - q.x[j])
-                    + rg * p.pso.phi_g * (best[j] - q.x[j]);
-                q.x[j] += q.vel[j].clamp(-step_max[j], step_max[j]);
+                (b.draws[2 * j][k], b.draws[2 * j + 1][k]) = rng.uniform_pair();
             }
-            q.x[2] = q.x[2].max(1.0);
-            q.x[3] = q.x[3].max(1.0);
+        }
+        let best = state_of(blocks, g, |b| &b.pbest);
+        let (eta, phi_p, phi_g) = (p.pso.eta, p.pso.phi_p, p.pso.phi_g);
+        for b in blocks.iter_mut() {
+            b.prev = b.x;
+            for j in 0..4 {
+                let (gb, m) = (best[j], step_max[j]);
+                let (rp, rg) = (&b.draws[2 * j], &b.draws[2 * j + 1]);
+                for k in 0..W {
+                    let v = eta * b.vel[j][k]
+                        + rp[k] * phi_p * (b.pbest[j][k] - b.x[j][k])
+                        + rg[k] * phi_g * (gb - b.x[j][k]);
+                    b.vel[j][k] = v;
+                    b.x[j][k] += v.clamp(-m, m);
+                }
+            }
+            for k in 0..W {
+                b.x[2][k] = b.x[2][k].max(1.0);
+                b.x[3][k] = b.x[3][k].max(1.0);
+            }
+        }
+        for [feat, prev_feat] in feats.iter_mut() {
+            std::mem::swap(prev_feat, feat);
         }
     }
 
-    let gbest = sw[g].pbest;
-    for (s, (x, q)) in particles.iter_mut().zip(sw.iter()).enumerate() {
-        *x = if q.pbest_f >= p.pso.sigma_0 || s == g { q.pbest } else { gbest };
+    let gbest = state_of(blocks, g, |b| &b.pbest);
+    for (s, x) in particles.iter_mut().enumerate() {
+        let b = &blocks[s / W];
+        *x = if b.pbest_f[s % W] >= p.pso.sigma_0 || s == g { state_of(blocks, s, |b| &b.pbest) } else { gbest };
     }
-    let gbest_terms = sw[g].pbest_terms;
+    let (b, k) = (&blocks[g / W], g % W);
+    let t = &b.pbest_terms;
+    let gbest_terms = FitnessTerms {
+        total: b.pbest_f[k],
+        history: t[0][k],
+        exploration: t[1][k],
+        social: t[2][k],
+        appearance: t[3][k],
+    };
     SwarmResult { gbest, best_fh, with_appearance: appearance.is_some(), gbest_terms }
 }
 
@@ -266,5 +392,122 @@ mod tests {
         // Refined in place: the global best's own particle comes back as the best.
         assert!(particles.contains(&res.gbest) && particles != init);
         assert!(!res.with_appearance);
+    }
+
+    /// Alg. 1 one particle at a time, as written before the swarm moved into blocks
+    /// (without appearance): the blocks must give the same numbers, bit for bit.
+    fn one_at_a_time(
+        particles: &mut [State],
+        ctx: &SwarmContext<'_>,
+        p: &Params,
+        rng: &mut Stream,
+    ) -> (State, f64, f64) {
+        let (sh, sp, si) = p.fitness_weights();
+        let ref_box = Bbox::from_state(&ctx.reference);
+        let n = particles.len();
+        let (mut x, mut vel, mut prev) = (particles.to_vec(), vec![State::zeros(); n], particles.to_vec());
+        let (mut pbest, mut pbest_f, mut prev_diag) = (particles.to_vec(), vec![f64::NEG_INFINITY; n], vec![0.0; n]);
+        let step_max = axis_scale(&ref_box) * p.pso.step_max;
+        let (mut g, mut best_fh) = (0, f64::NEG_INFINITY);
+        for it in 0..=p.pso.iterations {
+            for s in 0..n {
+                let (b, pb) = (Bbox::from_state(&x[s]), Bbox::from_state(&prev[s]));
+                let diag = b.diagonal();
+                let pd = if it == 0 { diag } else { prev_diag[s] };
+                prev_diag[s] = diag;
+                let fh = fitness::combined(
+                    0.0,
+                    0.0,
+                    fitness::motion_from(b.state_distance(&ref_box), diag + ref_box.diagonal()),
+                );
+                let fm_p = if it == 0 { 1.0 } else { fitness::motion_from(b.state_distance(&pb), diag + pd) };
+                let fp = fitness::combined(0.0, 0.0, fm_p);
+                let fi = if si > 0.0 {
+                    fitness::social(
+                        &x[s],
+                        &(x[s] - ctx.previous),
+                        ctx.neighbours,
+                        ctx.eps_nei,
+                        ctx.vs_max,
+                        p.fitness.xi_p,
+                    )
+                } else {
+                    0.0
+                };
+                let total = sh * fh + sp * fp + si * fi;
+                best_fh = best_fh.max(fh);
+                if total > pbest_f[s] {
+                    (pbest_f[s], pbest[s]) = (total, x[s]);
+                }
+                if pbest_f[s] > pbest_f[g] {
+                    g = s;
+                }
+            }
+            if it == p.pso.iterations {
+                break;
+            }
+            let best = pbest[g];
+            for s in 0..n {
+                prev[s] = x[s];
+                for j in 0..4 {
+                    let (rp, rg) = rng.uniform_pair();
+                    vel[s][j] = p.pso.eta * vel[s][j]
+                        + rp * p.pso.phi_p * (pbest[s][j] - x[s][j])
+                        + rg * p.pso.phi_g * (best[j] - x[s][j]);
+                    x[s][j] += vel[s][j].clamp(-step_max[j], step_max[j]);
+                }
+                x[s][2] = x[s][2].max(1.0);
+                x[s][3] = x[s][3].max(1.0);
+            }
+        }
+        for s in 0..n {
+            particles[s] = if pbest_f[s] >= p.pso.sigma_0 || s == g { pbest[s] } else { pbest[g] };
+        }
+        (pbest[g], best_fh, pbest_f[g])
+    }
+
+    #[test]
+    fn blocks_give_the_numbers_of_one_particle_at_a_time() {
+        let mut r = Stream::keyed(3, 0, 0, 0);
+        for case in 0..60 {
+            let mut p = Params::default();
+            p.pso.particles = [1, 2, 3, 5, 6, 9][case % 6];
+            p.fitness.xi_p = if case % 4 == 3 { 0.5 } else { 1.0 };
+            let jitter = |r: &mut Stream, k: f64| r.symmetric() * k;
+            let reference = State::new(300.0 + jitter(&mut r, 50.0), 200.0, 40.0 + jitter(&mut r, 5.0), 90.0);
+            let neighbours: Vec<Neighbour> = (0..case % 5)
+                .map(|_| Neighbour {
+                    x: reference + State::new(jitter(&mut r, 60.0), jitter(&mut r, 30.0), jitter(&mut r, 4.0), 0.0),
+                    v: State::new(jitter(&mut r, 3.0), 0.0, 0.0, 0.0),
+                })
+                .collect();
+            let ctx = SwarmContext {
+                reference,
+                previous: reference - State::new(2.0, 0.0, 0.0, 0.0),
+                template: None,
+                image: None,
+                neighbours: &neighbours,
+                eps_nei: 98.0,
+                vs_max: 12.0,
+                layout: HogLayout { cells_x: 4, cells_y: 8, bins: 9, samples: 3 },
+            };
+            let init: Vec<State> = (0..p.pso.particles)
+                .map(|_| {
+                    reference
+                        + State::new(
+                            jitter(&mut r, 15.0),
+                            jitter(&mut r, 15.0),
+                            jitter(&mut r, 3.0),
+                            jitter(&mut r, 6.0),
+                        )
+                })
+                .collect();
+            let (mut a, mut b) = (init.clone(), init);
+            let res = optimise(&mut a, &ctx, &p, &mut Stream::keyed(case as u64, 1, 2, 3));
+            let (gbest, best_fh, best_f) = one_at_a_time(&mut b, &ctx, &p, &mut Stream::keyed(case as u64, 1, 2, 3));
+            assert_eq!(a, b, "case {case}");
+            let bits = |r: &SwarmResult| (r.gbest, r.best_fh.to_bits(), r.gbest_terms.total.to_bits());
+            assert_eq!(bits(&res), (gbest, best_fh.to_bits(), best_f.to_bits()), "case {case}");
+        }
     }
 }
