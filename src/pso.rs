@@ -244,17 +244,20 @@ fn run(
                 b.fp[k] = fitness::combined(lambda_s, b.fs_p[k], fm);
             }
             b.prev_diag = b.diag;
-            // Social (eq. 29, Super). Without its velocity share (the default), the mean
-            // of the distances to the neighbours, each capped at the reach, summed as
-            // `fitness::social` sums them (even and odd neighbours apart).
-            if si <= 0.0 {
-                b.fi = [0.0; W];
-            } else if ctx.neighbours.is_empty() {
-                b.fi = [1.0; W];
-            } else if p.fitness.xi_p >= 1.0 {
-                b.near = [[0.0; W]; 2];
-                for (m, nb) in ctx.neighbours.iter().enumerate() {
-                    let (n0, n1, n2, n3) = (nb.x[0], nb.x[1], nb.x[2], nb.x[3]);
+        }
+        // Social (eq. 29, Super). Without its velocity share (the default), the mean of the
+        // distances to the neighbours, each capped at the reach, summed as `fitness::social`
+        // sums them (even and odd neighbours apart); neighbour by neighbour, each over every
+        // block, so the loop whose length varies from target to target ends once.
+        if si <= 0.0 || ctx.neighbours.is_empty() {
+            let f = if si <= 0.0 { 0.0 } else { 1.0 };
+            blocks.iter_mut().for_each(|b| b.fi = [f; W]);
+        } else if p.fitness.xi_p >= 1.0 {
+            blocks.iter_mut().for_each(|b| b.near = [[0.0; W]; 2]);
+            for (m, nb) in ctx.neighbours.iter().enumerate() {
+                let (n0, n1, n2, n3) = (nb.x[0], nb.x[1], nb.x[2], nb.x[3]);
+                for b in blocks.iter_mut() {
+                    let [x0, x1, x2, x3] = &b.x;
                     let acc = &mut b.near[m % 2];
                     for k in 0..W {
                         let (d0, d1, d2, d3) = (x0[k] - n0, x1[k] - n1, x2[k] - n2, x3[k] - n3);
@@ -263,13 +266,17 @@ fn run(
                         acc[k] += sq.sqrt().min(reach);
                     }
                 }
-                let count = ctx.neighbours.len() as f64;
+            }
+            let count = ctx.neighbours.len() as f64;
+            for b in blocks.iter_mut() {
                 for k in 0..W {
                     b.fi[k] = (b.near[0][k] + b.near[1][k]) / (reach * count);
                 }
-            } else {
+            }
+        } else {
+            for b in blocks.iter_mut() {
                 for k in 0..W {
-                    let x = State::new(x0[k], x1[k], x2[k], x3[k]);
+                    let x = State::new(b.x[0][k], b.x[1][k], b.x[2][k], b.x[3][k]);
                     let v = x - ctx.previous;
                     b.fi[k] = fitness::social(&x, &v, ctx.neighbours, ctx.eps_nei, ctx.vs_max, p.fitness.xi_p);
                 }
