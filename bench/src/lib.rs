@@ -1,5 +1,7 @@
 //! Benchmarks for gentrack live in `benches/`; see README.md. The binaries share the paced
-//! detector below.
+//! detector below and the replays of `replay`.
+
+pub mod replay;
 
 use gentrack_wire as wire;
 use iceoryx2::prelude::*;
