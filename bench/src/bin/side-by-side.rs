@@ -5,12 +5,16 @@
 //! one benchmark after another can put two contenders in different minutes; taking turns puts
 //! every contender in every minute, and the fastest round is each one's time in the quietest.
 //!
-//! usage: side-by-side [--rounds N] [--workload mot17_04|sim_crowd|grid_N]...
+//! `crowd_1080p` is the sim crowd's first 30 frames rendered at 1920x1080 (the criterion
+//! group `frames_1080p`), tracked with its frames (HoG appearance and the camera's shift read
+//! from them); the peer uses no frames and is not timed there.
+//!
+//! usage: side-by-side [--rounds N] [--workload mot17_04|sim_crowd|grid_N|crowd_1080p]...
 
 use clap::Parser;
 use gentrack::mot::parse_detections;
-use gentrack::sim::{generate, Scene};
-use gentrack::{Detection, Variant};
+use gentrack::sim::{generate, render_frames, Scene, Sequence};
+use gentrack::{Detection, FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
 use gentrack_bench::replay::{grid, peer_frames, replay, replay_peer};
 use std::hint::black_box;
 use std::time::Instant;
@@ -21,7 +25,8 @@ struct Args {
     /// Rounds: each contender replays the workload once a round.
     #[arg(long, default_value_t = 20)]
     rounds: usize,
-    /// Workloads: mot17_04 (../shared/data, skipped when absent), sim_crowd, grid_N (N targets).
+    /// Workloads: mot17_04 (../shared/data, skipped when absent), sim_crowd, grid_N (N targets),
+    /// crowd_1080p (with rendered frames).
     #[arg(long, default_values_t = ["mot17_04".to_string(), "sim_crowd".to_string(), "grid_1000".to_string()])]
     workload: Vec<String>,
 }
@@ -46,11 +51,40 @@ fn frames_of(name: &str) -> Result<Workload, String> {
     }
 }
 
+/// `variant` over `seq` with its rendered RGB frames, one thread; the tracks reported in all.
+fn replay_frames(seq: &Sequence, imgs: &[Vec<u8>], variant: Variant) -> usize {
+    let mut t = Tracker::new(Params::for_variant(variant), 0).expect("the defaults are valid");
+    let mut n = 0;
+    for (k, f) in seq.frames.iter().enumerate() {
+        let image = ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).ok();
+        let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
+        n += t.step(&input).tracks.len();
+    }
+    n
+}
+
 fn main() {
     let args = Args::parse();
     println!("| workload | Simple | Strengthen | Super | trackforge ByteTrack | Super / peer | Simple / peer |");
     println!("|---|---|---|---|---|---|---|");
+    let show = |x: f64| if x >= 1000.0 { format!("{:.2} ms", x / 1000.0) } else { format!("{x:.1} us") };
+    let variants = [Variant::Simple, Variant::Strengthen, Variant::Super];
     for name in &args.workload {
+        if name == "crowd_1080p" {
+            let seq = generate(Scene::Crowd, 30, 2);
+            let imgs = render_frames(&seq, seq.frames.len());
+            let mut best = [f64::INFINITY; 3];
+            for _ in 0..args.rounds {
+                for (k, v) in variants.iter().enumerate() {
+                    let t = Instant::now();
+                    black_box(replay_frames(&seq, &imgs, *v));
+                    best[k] = best[k].min(t.elapsed().as_secs_f64());
+                }
+            }
+            let us = best.map(|s| s * 1e6 / seq.frames.len() as f64);
+            println!("| {name} | {} | {} | {} | - | - | - |", show(us[0]), show(us[1]), show(us[2]));
+            continue;
+        }
         let (frames, size) = match frames_of(name) {
             Ok(f) => f,
             Err(e) => {
@@ -59,7 +93,6 @@ fn main() {
             }
         };
         let peer = peer_frames(&frames);
-        let variants = [Variant::Simple, Variant::Strengthen, Variant::Super];
         let mut best = [f64::INFINITY; 4];
         for _ in 0..args.rounds {
             for (k, v) in variants.iter().enumerate() {
@@ -72,7 +105,6 @@ fn main() {
             best[3] = best[3].min(t.elapsed().as_secs_f64());
         }
         let us = best.map(|s| s * 1e6 / frames.len() as f64);
-        let show = |x: f64| if x >= 1000.0 { format!("{:.2} ms", x / 1000.0) } else { format!("{x:.1} us") };
         println!(
             "| {name} | {} | {} | {} | {} | {:.2} | {:.2} |",
             show(us[0]),
