@@ -123,6 +123,11 @@ struct Block {
     draws: [Lane; 8],
 }
 
+/// The length of a state difference, summed as [`Bbox::state_distance`] sums it.
+fn length(d: [f64; 4]) -> f64 {
+    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + d[3] * d[3]).sqrt()
+}
+
 /// Particle `s` of `lanes` (four, one per axis) in `blocks`.
 fn state_of(blocks: &[Block], s: usize, lanes: impl Fn(&Block) -> &[Lane; 4]) -> State {
     let l = lanes(&blocks[s / W]);
@@ -227,8 +232,7 @@ fn run(
             // History (eq. 15) against the reference, exploration (eq. 16) against where
             // each particle was; one that has not moved yet is at distance 0: fitness 1.
             for k in 0..W {
-                let (du, dv, dw, dh) = (x0[k] - r0, x1[k] - r1, x2[k] - r2, x3[k] - r3);
-                let distance = (du * du + dv * dv + dw * dw + dh * dh).sqrt();
+                let distance = length([x0[k] - r0, x1[k] - r1, x2[k] - r2, x3[k] - r3]);
                 let fm = fitness::motion_from(distance, b.diag[k] + ref_diag);
                 b.fh[k] = fitness::combined(lambda_s, b.fs_h[k], fm);
             }
@@ -237,8 +241,7 @@ fn run(
                 let fm = if first {
                     1.0
                 } else {
-                    let (du, dv, dw, dh) = (x0[k] - p0[k], x1[k] - p1[k], x2[k] - p2[k], x3[k] - p3[k]);
-                    let distance = (du * du + dv * dv + dw * dw + dh * dh).sqrt();
+                    let distance = length([x0[k] - p0[k], x1[k] - p1[k], x2[k] - p2[k], x3[k] - p3[k]]);
                     fitness::motion_from(distance, b.diag[k] + b.prev_diag[k])
                 };
                 b.fp[k] = fitness::combined(lambda_s, b.fs_p[k], fm);
