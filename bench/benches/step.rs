@@ -20,9 +20,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gentrack::mot::parse_detections;
-use gentrack::sim::{generate, render_frames, Scene, Sequence};
-use gentrack::{Bbox, Detection, FrameInput, ImageView, Params, PixelFormat, Pool, Threads, Tracker, Variant};
-use gentrack_bench::replay::{grid, peer_frames, replay, replay_peer, replay_with};
+use gentrack::sim::{generate, Scene};
+use gentrack::{Bbox, Detection, FrameInput, Params, Pool, Threads, Tracker, Variant};
+use gentrack_bench::replay::{crowd_1080p, grid, peer_frames, replay, replay_peer, replay_with, rgb};
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -62,18 +62,6 @@ fn sim(c: &mut Criterion) {
     assert!(replay_peer(&peer) > 3000);
     g.bench_function("bytetrack_trackforge", |b| b.iter(|| black_box(replay_peer(&peer))));
     g.finish();
-}
-
-/// The 1080p groups' scene: the sim crowd, 30 frames, and its rendered RGB frames.
-fn crowd_1080p() -> (Sequence, Vec<Vec<u8>>) {
-    let seq = generate(Scene::Crowd, 30, 2);
-    let imgs = render_frames(&seq, seq.frames.len());
-    (seq, imgs)
-}
-
-/// A rendered frame of `seq` as the tracker reads it.
-fn rgb<'a>(seq: &Sequence, img: &'a [u8]) -> ImageView<'a> {
-    ImageView::new(img, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap()
 }
 
 fn frames_1080p(c: &mut Criterion) {

@@ -2,7 +2,8 @@
 //! trackforge's ByteTrack, shared by the criterion benchmarks (`benches/step.rs`) and the
 //! `side-by-side` binary.
 
-use gentrack::{Bbox, Detection, Fanout, FrameInput, Params, Tracker, Variant};
+use gentrack::sim::{generate, render_frames, Scene, Sequence};
+use gentrack::{Bbox, Detection, Fanout, FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
 
 /// The tracker over `frames` on one thread; the number of tracks reported in all.
 pub fn replay(frames: &[Vec<Detection>], variant: Variant, size: Option<(f64, f64)>) -> usize {
@@ -52,4 +53,17 @@ pub fn grid(n: usize, frames: usize) -> Vec<Vec<Detection>> {
                 .collect()
         })
         .collect()
+}
+
+/// The 1080p workload: the sim crowd, 30 frames, and its rendered RGB frames.
+pub fn crowd_1080p() -> (Sequence, Vec<Vec<u8>>) {
+    let seq = generate(Scene::Crowd, 30, 2);
+    let imgs = render_frames(&seq, seq.frames.len());
+    (seq, imgs)
+}
+
+/// A rendered frame of `seq` as the tracker reads it.
+pub fn rgb<'a>(seq: &Sequence, img: &'a [u8]) -> ImageView<'a> {
+    ImageView::new(img, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8)
+        .expect("a frame of the sequence's size")
 }

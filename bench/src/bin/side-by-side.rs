@@ -13,9 +13,9 @@
 
 use clap::Parser;
 use gentrack::mot::parse_detections;
-use gentrack::sim::{generate, render_frames, Scene, Sequence};
-use gentrack::{Detection, FrameInput, ImageView, Params, PixelFormat, Tracker, Variant};
-use gentrack_bench::replay::{grid, peer_frames, replay, replay_peer};
+use gentrack::sim::{generate, Scene, Sequence};
+use gentrack::{Detection, FrameInput, Params, Tracker, Variant};
+use gentrack_bench::replay::{crowd_1080p, grid, peer_frames, replay, replay_peer, rgb};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -56,7 +56,7 @@ fn replay_frames(seq: &Sequence, imgs: &[Vec<u8>], variant: Variant) -> usize {
     let mut t = Tracker::new(Params::for_variant(variant), 0).expect("the defaults are valid");
     let mut n = 0;
     for (k, f) in seq.frames.iter().enumerate() {
-        let image = ImageView::new(&imgs[k], seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).ok();
+        let image = Some(rgb(seq, &imgs[k]));
         let input = FrameInput { frame: k as u64 + 1, detections: &f.detections, image, image_size: None };
         n += t.step(&input).tracks.len();
     }
@@ -71,8 +71,7 @@ fn main() {
     let variants = [Variant::Simple, Variant::Strengthen, Variant::Super];
     for name in &args.workload {
         if name == "crowd_1080p" {
-            let seq = generate(Scene::Crowd, 30, 2);
-            let imgs = render_frames(&seq, seq.frames.len());
+            let (seq, imgs) = crowd_1080p();
             let mut best = [f64::INFINITY; 3];
             for _ in 0..args.rounds {
                 for (k, v) in variants.iter().enumerate() {
