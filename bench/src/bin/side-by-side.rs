@@ -63,6 +63,20 @@ fn replay_frames(seq: &Sequence, imgs: &[Vec<u8>], variant: Variant) -> usize {
     n
 }
 
+/// Each of `contenders` run once a round, in turn, for `rounds` rounds: its fastest round in
+/// seconds.
+fn fastest<const N: usize>(rounds: usize, contenders: [&dyn Fn() -> usize; N]) -> [f64; N] {
+    let mut best = [f64::INFINITY; N];
+    for _ in 0..rounds {
+        for (b, run) in best.iter_mut().zip(&contenders) {
+            let t = Instant::now();
+            run();
+            *b = b.min(t.elapsed().as_secs_f64());
+        }
+    }
+    best
+}
+
 fn main() {
     let args = Args::parse();
     println!("| workload | Simple | Strengthen | Super | trackforge ByteTrack | Super / peer | Simple / peer |");
@@ -72,14 +86,9 @@ fn main() {
     for name in &args.workload {
         if name == "crowd_1080p" {
             let (seq, imgs) = crowd_1080p();
-            let mut best = [f64::INFINITY; 3];
-            for _ in 0..args.rounds {
-                for (k, v) in variants.iter().enumerate() {
-                    let t = Instant::now();
-                    black_box(replay_frames(&seq, &imgs, *v));
-                    best[k] = best[k].min(t.elapsed().as_secs_f64());
-                }
-            }
+            let (seq, imgs) = (&seq, &imgs);
+            let [a, b, c] = variants.map(|v| move || black_box(replay_frames(seq, imgs, v)));
+            let best = fastest(args.rounds, [&a, &b, &c]);
             let us = best.map(|s| s * 1e6 / seq.frames.len() as f64);
             println!("| {name} | {} | {} | {} | - | - | - |", show(us[0]), show(us[1]), show(us[2]));
             continue;
@@ -92,17 +101,9 @@ fn main() {
             }
         };
         let peer = peer_frames(&frames);
-        let mut best = [f64::INFINITY; 4];
-        for _ in 0..args.rounds {
-            for (k, v) in variants.iter().enumerate() {
-                let t = Instant::now();
-                black_box(replay(&frames, *v, size));
-                best[k] = best[k].min(t.elapsed().as_secs_f64());
-            }
-            let t = Instant::now();
-            black_box(replay_peer(&peer));
-            best[3] = best[3].min(t.elapsed().as_secs_f64());
-        }
+        let frames = &frames;
+        let [a, b, c] = variants.map(|v| move || black_box(replay(frames, v, size)));
+        let best = fastest(args.rounds, [&a, &b, &c, &|| black_box(replay_peer(&peer))]);
         let us = best.map(|s| s * 1e6 / frames.len() as f64);
         println!(
             "| {name} | {} | {} | {} | {} | {:.2} | {:.2} |",
