@@ -72,8 +72,10 @@ impl Picture {
         let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
         // Every pixel of a block, summed as bytes (R + G + B): a whole-pixel shift across the
         // frame always changes the picture (with every third row the zoom's scale came out
-        // worse: held-out zoomed sims 82.48 -> 81.50). The rows of a block are added up first,
-        // byte by byte in 16 bits (which vectorises), then each block's share of that sum.
+        // worse: held-out zoomed sims 82.48 -> 81.50; with every other row, half the bytes
+        // read, panned sims 810-811 82.11 -> 81.52, `camera-sims.py`). The rows of a block
+        // are added up first, byte by byte in 16 bits (which vectorises), then each block's
+        // share of that sum.
         let bpp = img.format().bytes_per_pixel();
         let span = w * step * bpp;
         // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips some).
