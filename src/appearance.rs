@@ -214,8 +214,10 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
 }
 
 /// [`hog`] read from a [`Patch`] instead of the frame. The grid positions are turned into
-/// patch rows and columns once per box, so the inner loop is plain indexing.
-pub fn hog_patch(patch: &mut Patch<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
+/// patch rows and columns once per box, so the inner loop is plain indexing. Compiled for
+/// AVX2 too, chosen at run time (the same values on either path: see `pso::run`).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+pub fn hog_patch<'a>(patch: &mut Patch<'a>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
     let g = Grid::new(b, layout);
     let (gx, gy) = (g.gx.min(256), g.gy.min(256));
     // The patch's buffers, reused from box to box (zeroing fixed 256-entry arrays on every
@@ -314,8 +316,9 @@ fn cell_offsets(layout: &HogLayout, rows: std::ops::Range<usize>, cols: usize, o
 /// histogram, each to its cell's two nearest orientation bins. Both bins and both shares of
 /// every sample come first (into `at_lo`, `at_hi`, `w_lo`, `w_hi`), in a loop without
 /// branches that the compiler vectorises; the scatter into the bins follows, in the same
-/// order.
+/// order. Compiled for AVX2 too, chosen at run time (the same values: see `pso::run`).
 #[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn accumulate(
     out: &mut [f32],
     layout: &HogLayout,

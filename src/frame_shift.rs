@@ -68,47 +68,54 @@ pub struct Picture {
 impl Picture {
     /// The picture of `img`, about [`THUMB_WIDTH`] pixels wide.
     pub fn new(img: &ImageView<'_>) -> Picture {
-        let step = img.width().div_ceil(THUMB_WIDTH).max(1);
-        let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
-        // Every pixel of a block, summed as bytes (R + G + B): a whole-pixel shift across the
-        // frame always changes the picture (with every third row the zoom's scale came out
-        // worse: held-out zoomed sims 82.48 -> 81.50; with every other row, half the bytes
-        // read, panned sims 810-811 82.11 -> 81.52, `camera-sims.py`). The rows of a block
-        // are added up first, byte by byte in 16 bits (which vectorises), then each block's
-        // share of that sum.
-        let bpp = img.format().bytes_per_pixel();
-        let span = w * step * bpp;
-        // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips some).
-        let row_step = step.div_ceil(256);
-        let rows = step.div_ceil(row_step);
-        let mut column = vec![0u16; span];
-        let mut px = Vec::with_capacity(w * h);
-        let norm = 1.0 / (rows * step * bpp) as f32;
-        let mut band: Vec<&[u8]> = Vec::with_capacity(rows);
-        // Columns a few dozen bytes at a time, each summed down the block's rows in registers
-        // and stored once (summing whole rows into `column` stored it once a row).
-        const CHUNK: usize = 64;
-        let whole = span / CHUNK * CHUNK;
-        for j in 0..h {
-            band.clear();
-            band.extend((0..step).step_by(row_step).map(|r| &img.row((j * step + r).min(img.height() - 1))[..span]));
-            for (c, out) in column[..whole].chunks_exact_mut(CHUNK).enumerate() {
-                let mut acc = [0u16; CHUNK];
-                for row in &band {
-                    let row: &[u8; CHUNK] = row[c * CHUNK..(c + 1) * CHUNK].try_into().expect("a chunk");
-                    for k in 0..CHUNK {
-                        acc[k] += row[k] as u16;
-                    }
-                }
-                out.copy_from_slice(&acc);
-            }
-            for (c, out) in column.iter_mut().enumerate().skip(whole) {
-                *out = band.iter().map(|row| row[c] as u16).sum();
-            }
-            px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
-        }
-        Picture { w, h, scale: step as f64, px }
+        picture(img)
     }
+}
+
+/// [`Picture::new`], compiled for the widest vectors the processor has (whole-number sums:
+/// the same on every path).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn picture<'a>(img: &ImageView<'a>) -> Picture {
+    let step = img.width().div_ceil(THUMB_WIDTH).max(1);
+    let (w, h) = ((img.width() / step).max(1), (img.height() / step).max(1));
+    // Every pixel of a block, summed as bytes (R + G + B): a whole-pixel shift across the
+    // frame always changes the picture (with every third row the zoom's scale came out
+    // worse: held-out zoomed sims 82.48 -> 81.50; with every other row, half the bytes
+    // read, panned sims 810-811 82.11 -> 81.52, `camera-sims.py`). The rows of a block
+    // are added up first, byte by byte in 16 bits (which vectorises), then each block's
+    // share of that sum.
+    let bpp = img.format().bytes_per_pixel();
+    let span = w * step * bpp;
+    // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips some).
+    let row_step = step.div_ceil(256);
+    let rows = step.div_ceil(row_step);
+    let mut column = vec![0u16; span];
+    let mut px = Vec::with_capacity(w * h);
+    let norm = 1.0 / (rows * step * bpp) as f32;
+    let mut band: Vec<&[u8]> = Vec::with_capacity(rows);
+    // Columns a few dozen bytes at a time, each summed down the block's rows in registers
+    // and stored once (summing whole rows into `column` stored it once a row).
+    const CHUNK: usize = 64;
+    let whole = span / CHUNK * CHUNK;
+    for j in 0..h {
+        band.clear();
+        band.extend((0..step).step_by(row_step).map(|r| &img.row((j * step + r).min(img.height() - 1))[..span]));
+        for (c, out) in column[..whole].chunks_exact_mut(CHUNK).enumerate() {
+            let mut acc = [0u16; CHUNK];
+            for row in &band {
+                let row: &[u8; CHUNK] = row[c * CHUNK..(c + 1) * CHUNK].try_into().expect("a chunk");
+                for k in 0..CHUNK {
+                    acc[k] += row[k] as u16;
+                }
+            }
+            out.copy_from_slice(&acc);
+        }
+        for (c, out) in column.iter_mut().enumerate().skip(whole) {
+            *out = band.iter().map(|row| row[c] as u16).sum();
+        }
+        px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
+    }
+    Picture { w, h, scale: step as f64, px }
 }
 
 impl Thumb {
@@ -173,38 +180,7 @@ impl Level {
     /// over the background both share in every `rows`-th row; `None` when too little of it
     /// overlaps.
     fn cost(&self, next: &Level, dx: i32, dy: i32, rows: usize) -> Option<f64> {
-        let (w, h) = (self.w as i32, self.h as i32);
-        let (x0, x1) = (dx.max(0), (w + dx).min(w));
-        let (y0, y1) = (dy.max(0), (h + dy).min(h));
-        if x1 <= x0 || y1 <= y0 {
-            return None;
-        }
-        // Eight running sums side by side (and the count the same way), so the loop
-        // vectorises; 0/1 weights in place of a branch.
-        const LANES: usize = 8;
-        let (mut sum, mut count) = ([0.0f32; LANES], [0.0f32; LANES]);
-        let mut add = |a: &[f32], am: &[f32], b: &[f32], bm: &[f32]| {
-            for k in 0..a.len() {
-                let m = am[k] * bm[k];
-                let d = a[k] - b[k];
-                sum[k % LANES] += m * (d * d).min(TRUNCATE * TRUNCATE);
-                count[k % LANES] += m;
-            }
-        };
-        for y in (y0..y1).step_by(rows) {
-            let from = ((y - dy) * w + x0 - dx) as usize..((y - dy) * w + x1 - dx) as usize;
-            let to = (y * w + x0) as usize..(y * w + x1) as usize;
-            let whole = (from.len() / LANES) * LANES;
-            let (a, am) = (&self.px[from.clone()], &self.weight[from]);
-            let (b, bm) = (&next.px[to.clone()], &next.weight[to]);
-            for c in (0..whole).step_by(LANES) {
-                add(&a[c..c + LANES], &am[c..c + LANES], &b[c..c + LANES], &bm[c..c + LANES]);
-            }
-            add(&a[whole..], &am[whole..], &b[whole..], &bm[whole..]);
-        }
-        let n = count.iter().map(|&c| c as f64).sum::<f64>();
-        let sum = sum.iter().map(|&c| c as f64).sum::<f64>();
-        (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
+        shift_cost(self, next, dx, dy, rows)
     }
 
     /// Bilinear value at the taps `tx`, `ty` (see [`tap`]), `None` off the background
@@ -330,6 +306,44 @@ impl Level {
         }
         ((s - 1.0).abs() <= MAX_SCALE_STEP).then_some((s, fx, fy))
     }
+}
+
+/// [`Level::cost`], compiled for the widest vectors the processor has (the same sums in
+/// the same order on every path: nothing is fused or reordered).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn shift_cost(this: &Level, next: &Level, dx: i32, dy: i32, rows: usize) -> Option<f64> {
+    let (w, h) = (this.w as i32, this.h as i32);
+    let (x0, x1) = (dx.max(0), (w + dx).min(w));
+    let (y0, y1) = (dy.max(0), (h + dy).min(h));
+    if x1 <= x0 || y1 <= y0 {
+        return None;
+    }
+    // Eight running sums side by side (and the count the same way), so the loop
+    // vectorises; 0/1 weights in place of a branch.
+    const LANES: usize = 8;
+    let (mut sum, mut count) = ([0.0f32; LANES], [0.0f32; LANES]);
+    let mut add = |a: &[f32], am: &[f32], b: &[f32], bm: &[f32]| {
+        for k in 0..a.len() {
+            let m = am[k] * bm[k];
+            let d = a[k] - b[k];
+            sum[k % LANES] += m * (d * d).min(TRUNCATE * TRUNCATE);
+            count[k % LANES] += m;
+        }
+    };
+    for y in (y0..y1).step_by(rows) {
+        let from = ((y - dy) * w + x0 - dx) as usize..((y - dy) * w + x1 - dx) as usize;
+        let to = (y * w + x0) as usize..(y * w + x1) as usize;
+        let whole = (from.len() / LANES) * LANES;
+        let (a, am) = (&this.px[from.clone()], &this.weight[from]);
+        let (b, bm) = (&next.px[to.clone()], &next.weight[to]);
+        for c in (0..whole).step_by(LANES) {
+            add(&a[c..c + LANES], &am[c..c + LANES], &b[c..c + LANES], &bm[c..c + LANES]);
+        }
+        add(&a[whole..], &am[whole..], &b[whole..], &bm[whole..]);
+    }
+    let n = count.iter().map(|&c| c as f64).sum::<f64>();
+    let sum = sum.iter().map(|&c| c as f64).sum::<f64>();
+    (n * rows as f64 >= MIN_OVERLAP * (w * h) as f64).then(|| sum / n)
 }
 
 /// The camera's motion from `prev` to `next` in frame pixels: a point at (x, y) of the

@@ -80,10 +80,11 @@ thread_local! {
     static SWARM: std::cell::RefCell<Vec<Block>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// Particles to a [`Block`]: two, one x86-64 vector register of f64, so the defaults' six
-/// particles fill three blocks with no lane to spare (blocks of eight: 9 % slower on
-/// MOT17-04, Super).
-const W: usize = 2;
+/// Particles to a [`Block`]: four, one AVX2 register of f64 ([`run`] is compiled for AVX2
+/// too and picks that where the processor has it). The defaults' six particles fill two
+/// blocks; blocks of two (one SSE2 register, three blocks) took 2 % more instructions with
+/// AVX2 and blocks of eight with AVX-512 were no faster (MOT17-04, Super).
+const W: usize = 4;
 /// One number of each particle of a block.
 type Lane = [f64; W];
 
@@ -135,10 +136,14 @@ fn state_of(blocks: &[Block], s: usize, lanes: impl Fn(&Block) -> &[Lane; 4]) ->
     State::new(l[0][k], l[1][k], l[2][k], l[3][k])
 }
 
-fn run(
+/// The swarm of [`optimise`], compiled twice on x86-64: for AVX2 (chosen at run time where the
+/// processor has it) and for the baseline. The two give the same values to the bit: the
+/// compiler neither fuses a multiply and an add nor reorders a sum without being told to.
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn run<'a>(
     particles: &mut [State],
     blocks: &mut Vec<Block>,
-    ctx: &SwarmContext<'_>,
+    ctx: &SwarmContext<'a>,
     p: &Params,
     rng: &mut Stream,
 ) -> SwarmResult {
