@@ -1,5 +1,5 @@
 //! Integration tests of the core on data the project makes itself: determinism across thread
-//! counts, accuracy on synthetic scenes (motion-only and with rendered frames), and the
+//! counts and processors, accuracy on synthetic scenes (motion-only and with rendered frames), and the
 //! evaluator against TrackEval values on committed fixtures.
 
 use gentrack::eval::{evaluate_sequence, Benchmark, Metrics};
@@ -213,4 +213,51 @@ fn the_trace_changes_no_track_and_covers_every_one() {
         assert_eq!(traced.tracks().len(), trace.len() - trace.iter().filter(|r| r.expired).count());
     }
     assert!(expired > 0 && with_appearance > 0, "expired {expired}, with appearance {with_appearance}");
+}
+
+/// FNV-1a over every reported track's id and box, to the bit, frame by frame.
+fn digest(seq: &Sequence, variant: Variant, frames: bool) -> u64 {
+    let mut t = Tracker::new(Params::for_variant(variant), 1).unwrap();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |v: u64| {
+        for b in v.to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    let mut buf = Vec::new();
+    for (k, f) in seq.frames.iter().enumerate() {
+        let image = frames.then(|| {
+            render(seq, k, &mut buf);
+            ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap()
+        });
+        let input = FrameInput {
+            frame: k as u64 + 1,
+            detections: &f.detections,
+            image,
+            image_size: Some((seq.width as f64, seq.height as f64)),
+        };
+        for o in t.step(&input).tracks {
+            eat(o.id);
+            for v in [o.bbox.u, o.bbox.v, o.bbox.w, o.bbox.h] {
+                eat(v.to_bits());
+            }
+        }
+    }
+    h
+}
+
+/// The tracks of two short scenes, digested to the bit. The core is compiled for AVX2 too and
+/// picks that path at run time; both paths must give these values, so this fails on a
+/// processor where they part. A change meant to move tracks updates the digests and says so.
+#[test]
+fn the_same_tracks_on_every_processor() {
+    let crowd = generate(Scene::Crowd, 60, 5);
+    let barn = generate(Scene::Barn, 30, 2);
+    let got = [
+        digest(&crowd, Variant::Simple, false),
+        digest(&crowd, Variant::Super, false),
+        digest(&barn, Variant::Strengthen, true),
+        digest(&barn, Variant::Super, true),
+    ];
+    assert_eq!(got, [0xa759ac44f238db07, 0x43aaf723650727c5, 0xc07b8683e15925a0, 0xd738a5e50525e90c], "{got:#x?}");
 }
