@@ -1,6 +1,6 @@
 //! Integration tests of the core on data the project makes itself: determinism across thread
-//! counts and processors, accuracy on synthetic scenes (motion-only and with rendered frames), and the
-//! evaluator against TrackEval values on committed fixtures.
+//! counts and processors, accuracy on synthetic scenes (motion-only and with rendered frames),
+//! and the evaluator against TrackEval values on committed fixtures.
 
 use gentrack::eval::{evaluate_sequence, Benchmark, Metrics};
 use gentrack::mot::{format_results, parse_rows};
