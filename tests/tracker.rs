@@ -5,7 +5,7 @@
 use gentrack::eval::{evaluate_sequence, Benchmark, Metrics};
 use gentrack::mot::{format_results, parse_rows};
 use gentrack::sim::{generate, generate_with, render, CameraPath, Scene, Sequence};
-use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, Tracker, Variant};
+use gentrack::{FrameInput, ImageView, Params, PixelFormat, Threads, TrackOutput, Tracker, Variant};
 
 /// Tracks `seq` and returns the MOT result text; `frames` renders and passes every frame.
 fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool) -> String {
@@ -13,8 +13,22 @@ fn run(seq: &Sequence, variant: Variant, seed: u64, threads: usize, frames: bool
 }
 
 fn run_with(seq: &Sequence, params: Params, seed: u64, threads: usize, frames: bool) -> String {
-    let mut t = Tracker::new(params, seed).unwrap();
     let mut out = String::new();
+    replay(seq, params, seed, threads, frames, |frame, tracks| format_results(frame, tracks, &mut out));
+    out
+}
+
+/// Steps a tracker through `seq` (rendering each frame when `frames`) and hands `each` every
+/// frame's reported tracks.
+fn replay(
+    seq: &Sequence,
+    params: Params,
+    seed: u64,
+    threads: usize,
+    frames: bool,
+    mut each: impl FnMut(u64, &[TrackOutput]),
+) {
+    let mut t = Tracker::new(params, seed).unwrap();
     let mut buf = Vec::new();
     for (k, f) in seq.frames.iter().enumerate() {
         let image = if frames {
@@ -29,10 +43,8 @@ fn run_with(seq: &Sequence, params: Params, seed: u64, threads: usize, frames: b
             image,
             image_size: Some((seq.width as f64, seq.height as f64)),
         };
-        let r = t.step_with(&input, &Threads(threads));
-        format_results(k as u64 + 1, &r.tracks, &mut out);
+        each(k as u64 + 1, &t.step_with(&input, &Threads(threads)).tracks);
     }
-    out
 }
 
 fn score(seq: &Sequence, res: &str) -> Metrics {
@@ -217,32 +229,16 @@ fn the_trace_changes_no_track_and_covers_every_one() {
 
 /// FNV-1a over every reported track's id and box, to the bit, frame by frame.
 fn digest(seq: &Sequence, variant: Variant, frames: bool) -> u64 {
-    let mut t = Tracker::new(Params::for_variant(variant), 1).unwrap();
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |v: u64| {
-        for b in v.to_le_bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    let mut buf = Vec::new();
-    for (k, f) in seq.frames.iter().enumerate() {
-        let image = frames.then(|| {
-            render(seq, k, &mut buf);
-            ImageView::new(&buf, seq.width, seq.height, seq.width * 3, PixelFormat::Rgb8).unwrap()
-        });
-        let input = FrameInput {
-            frame: k as u64 + 1,
-            detections: &f.detections,
-            image,
-            image_size: Some((seq.width as f64, seq.height as f64)),
-        };
-        for o in t.step(&input).tracks {
-            eat(o.id);
-            for v in [o.bbox.u, o.bbox.v, o.bbox.w, o.bbox.h] {
-                eat(v.to_bits());
+    replay(seq, Params::for_variant(variant), 1, 1, frames, |_, tracks| {
+        for o in tracks {
+            for v in [o.id, o.bbox.u.to_bits(), o.bbox.v.to_bits(), o.bbox.w.to_bits(), o.bbox.h.to_bits()] {
+                for b in v.to_le_bytes() {
+                    h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+                }
             }
         }
-    }
+    });
     h
 }
 
