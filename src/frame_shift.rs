@@ -183,19 +183,6 @@ impl Level {
         shift_cost(self, next, dx, dy, rows)
     }
 
-    /// Bilinear value at the taps `tx`, `ty` (see [`tap`]), `None` off the background
-    /// (`quad`: where all four pixels it reads are background).
-    fn sample(&self, quad: &[bool], tx: Tap, ty: Tap) -> Option<f32> {
-        let ((x0, x1, ax), (y0, y1, ay)) = (tx, ty);
-        let at = |i: usize, j: usize| j * self.w + i;
-        if !quad[at(x0, y0)] {
-            return None;
-        }
-        let top = self.px[at(x0, y0)] * (1.0 - ax) + self.px[at(x1, y0)] * ax;
-        let bottom = self.px[at(x0, y1)] * (1.0 - ax) + self.px[at(x1, y1)] * ax;
-        Some(top * (1.0 - ay) + bottom * ay)
-    }
-
     /// The motion from this picture to `next`, from the whole-pixel shift (dx, dy): a point
     /// x of this picture is at c + s (x - c) + (fx, fy) in `next`, c the centre. A few
     /// Gauss-Newton steps, each pixel's gradient taken from `next`; `None` when the scale
@@ -244,46 +231,19 @@ impl Level {
             }
         }
         for round in 0..REFINE_STEPS {
-            residuals.clear();
             // Each column's and row's offset from the centre, scaled back to this picture, and
             // where it samples this picture.
-            let cols: Vec<(f64, Option<Tap>)> = (0..w)
+            // (`inside` false: outside the picture, with taps that read a pixel of it all the same.)
+            let cols: Vec<(f64, Tap, bool)> = (0..w)
                 .map(|x| {
                     let rx = (x as f64 - cx - fx) / s;
-                    (rx, tap(cx + rx, self.w))
+                    tap(cx + rx, self.w).map_or((rx, (0, 0, 0.0), false), |t| (rx, t, true))
                 })
                 .collect();
-            let mut upper = [0.0f64; 10];
-            let mut g = nalgebra::Vector4::<f64>::zeros();
-            for (y, span) in &lines {
-                let ry = (*y as f64 - cy - fy) / s;
-                let Some(ty) = tap(cy + ry, self.h) else { continue };
-                for &(x, value, gx, gy) in &inner[span.clone()] {
-                    let (rx, Some(tx)) = cols[x] else { continue };
-                    let Some(p) = self.sample(&quad, tx, ty) else { continue };
-                    let e = gain * p as f64 - value;
-                    if e.abs() > cut {
-                        continue;
-                    }
-                    residuals.push(e.abs());
-                    // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's
-                    // content outwards, so the residual gain prev(..) - next(x) falls by the
-                    // gradient times the step (for the scale, times the distance from c); a
-                    // larger gain raises it by prev's value.
-                    let j = [gx, gy, gx * rx + gy * ry, -p as f64];
-                    g += nalgebra::Vector4::from(j) * e;
-                    let mut n = 0;
-                    for a in 0..4 {
-                        for b in a..4 {
-                            upper[n] += j[a] * j[b];
-                            n += 1;
-                        }
-                    }
-                }
-            }
-            // Entry (a, b) of the upper triangle, as summed row by row above.
-            const AT: [[usize; 4]; 4] = [[0, 1, 2, 3], [1, 4, 5, 6], [2, 5, 7, 8], [3, 6, 8, 9]];
-            let h = nalgebra::Matrix4::<f64>::from_fn(|a, b| upper[AT[a][b]]);
+            let sums = Sums { lines: &lines, inner: &inner, cols: &cols, quad: &quad, cy, fy, s, gain, cut };
+            let (h, g) = normal_equations(self, &sums, &mut residuals);
+            let h = nalgebra::Matrix4::<f64>::from_fn(|a, b| h[a][b]);
+            let g = nalgebra::Vector4::<f64>::from(g);
             let step = solve4(&h, &g)?;
             fx += step[0].clamp(-1.0, 1.0);
             fy += step[1].clamp(-1.0, 1.0);
@@ -306,6 +266,70 @@ impl Level {
         }
         ((s - 1.0).abs() <= MAX_SCALE_STEP).then_some((s, fx, fy))
     }
+}
+
+/// What one Gauss-Newton step of [`Level::refine`] sums over: the pixels of `next` whose
+/// gradient can be taken (`inner`, in `lines` row by row), each column's offset and tap
+/// (`cols`), the previous picture's background quads, and the current fit.
+struct Sums<'a> {
+    lines: &'a [(usize, std::ops::Range<usize>)],
+    inner: &'a [(usize, f64, f64, f64)],
+    cols: &'a [(f64, Tap, bool)],
+    quad: &'a [bool],
+    cy: f64,
+    fy: f64,
+    s: f64,
+    gain: f64,
+    cut: f64,
+}
+
+/// The normal equations of one step of [`Level::refine`] (the whole matrix, each entry summed
+/// pixel by pixel in order, so it equals the upper triangle it mirrors to the bit) and each
+/// kept pixel's absolute residual into `residuals`: a pixel off the background, sampling
+/// outside the picture or beyond the cut is left out. The matrix and the gradient are four
+/// lanes a row, kept in vector registers (summed as ten numbers of an array they went
+/// through memory at every pixel); compiled for AVX2 too, chosen at run time (the same sums
+/// in the same order on every path: nothing is fused).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn normal_equations<'a>(this: &Level, sums: &Sums<'a>, residuals: &mut Vec<f64>) -> ([[f64; 4]; 4], [f64; 4]) {
+    let Sums { lines, inner, cols, quad, cy, fy, s, gain, cut } = *sums;
+    let mut h = [[0.0f64; 4]; 4];
+    let mut g = [0.0f64; 4];
+    residuals.clear();
+    let px = &this.px;
+    for (y, span) in lines {
+        let ry = (*y as f64 - cy - fy) / s;
+        let Some((y0, y1, ay)) = tap(cy + ry, this.h) else { continue };
+        let (r0, r1) = (y0 * this.w, y1 * this.w);
+        for &(x, value, gx, gy) in &inner[span.clone()] {
+            let (rx, (x0, x1, ax), inside) = cols[x];
+            // The bilinear value at the taps (see [`tap`]), where `quad` says all four pixels
+            // it reads are background.
+            if !(inside && quad[r0 + x0]) {
+                continue;
+            }
+            let top = px[r0 + x0] * (1.0 - ax) + px[r0 + x1] * ax;
+            let bottom = px[r1 + x0] * (1.0 - ax) + px[r1 + x1] * ax;
+            let p = top * (1.0 - ay) + bottom * ay;
+            let e = gain * p as f64 - value;
+            if e.abs() > cut {
+                continue;
+            }
+            residuals.push(e.abs());
+            // next(x) = gain prev(c + (x - c - f) / s): a larger f or s moves prev's content
+            // outwards, so the residual gain prev(..) - next(x) falls by the gradient times
+            // the step (for the scale, times the distance from c); a larger gain raises it by
+            // prev's value.
+            let j = [gx, gy, gx * rx + gy * ry, -p as f64];
+            for a in 0..4 {
+                g[a] += j[a] * e;
+                for b in 0..4 {
+                    h[a][b] += j[a] * j[b];
+                }
+            }
+        }
+    }
+    (h, g)
 }
 
 /// [`Level::cost`], compiled for the widest vectors the processor has (the same sums in

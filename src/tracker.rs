@@ -197,6 +197,9 @@ impl Tracker {
         } else {
             Vec::new()
         };
+        // The frame's picture first: it reads every byte of the frame in order, which leaves
+        // the frame in the cache for the swarms' HoG patches, read a few pixels at a time.
+        let picture = image.as_ref().filter(|_| p.camera.from_frames == 1).map(crate::frame_shift::Picture::new);
         let seed = self.seed;
         let common = common_velocity(tracks, p);
         let plans: Vec<Plan> = fan.map(tracks.len(), |i| {
@@ -238,7 +241,6 @@ impl Tracker {
             }
         });
 
-        let picture = image.as_ref().filter(|_| p.camera.from_frames == 1).map(crate::frame_shift::Picture::new);
         Prepared {
             frame,
             generation: self.generation,
