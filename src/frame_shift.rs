@@ -82,8 +82,11 @@ fn picture<'a>(img: &ImageView<'a>) -> Picture {
     // frame always changes the picture (with every third row the zoom's scale came out
     // worse: held-out zoomed sims 82.48 -> 81.50; with every other row, half the bytes
     // read, panned sims 810-811 82.11 -> 81.52, `camera-sims.py`). The rows of a block
-    // are added up first, byte by byte in 16 bits (which vectorises), then each block's
-    // share of that sum.
+    // are added up first, one whole row after the other, byte by byte into 16-bit sums
+    // (which vectorises and stays in the first-level cache while the frame is read once,
+    // in order), then each block's share of that sum. Summing a few dozen bytes of all
+    // the block's rows at a time, in registers, took half as long again (`frame_shift`
+    // bench group: 0.55 against 0.37 ms a 1080p frame; reading the frame alone, 0.24).
     let bpp = img.format().bytes_per_pixel();
     let span = w * step * bpp;
     // At most 256 rows of bytes to a 16-bit sum (a frame over 40 000 pixels wide skips some).
@@ -92,26 +95,13 @@ fn picture<'a>(img: &ImageView<'a>) -> Picture {
     let mut column = vec![0u16; span];
     let mut px = Vec::with_capacity(w * h);
     let norm = 1.0 / (rows * step * bpp) as f32;
-    let mut band: Vec<&[u8]> = Vec::with_capacity(rows);
-    // Columns a few dozen bytes at a time, each summed down the block's rows in registers
-    // and stored once (summing whole rows into `column` stored it once a row).
-    const CHUNK: usize = 64;
-    let whole = span / CHUNK * CHUNK;
     for j in 0..h {
-        band.clear();
-        band.extend((0..step).step_by(row_step).map(|r| &img.row((j * step + r).min(img.height() - 1))[..span]));
-        for (c, out) in column[..whole].chunks_exact_mut(CHUNK).enumerate() {
-            let mut acc = [0u16; CHUNK];
-            for row in &band {
-                let row: &[u8; CHUNK] = row[c * CHUNK..(c + 1) * CHUNK].try_into().expect("a chunk");
-                for k in 0..CHUNK {
-                    acc[k] += row[k] as u16;
-                }
+        column.fill(0);
+        for r in (0..step).step_by(row_step) {
+            let row = &img.row((j * step + r).min(img.height() - 1))[..span];
+            for (c, &b) in column.iter_mut().zip(row) {
+                *c += b as u16;
             }
-            out.copy_from_slice(&acc);
-        }
-        for (c, out) in column.iter_mut().enumerate().skip(whole) {
-            *out = band.iter().map(|row| row[c] as u16).sum();
         }
         px.extend(column.chunks_exact(step * bpp).map(|b| b.iter().map(|&c| c as u32).sum::<u32>() as f32 * norm));
     }
