@@ -124,16 +124,6 @@ impl<'a> ImageView<'a> {
             PixelFormat::Bgr8 => [self.data[i + 2], self.data[i + 1], self.data[i]],
         }
     }
-
-    /// Luma of the pixel at byte offset `i`.
-    #[inline]
-    fn luma_at(&self, i: usize) -> f32 {
-        match self.format {
-            PixelFormat::Gray8 => self.data[i] as f32,
-            PixelFormat::Rgb8 => luma3(self.data[i], self.data[i + 1], self.data[i + 2]),
-            PixelFormat::Bgr8 => luma3_bgr(self.data[i], self.data[i + 1], self.data[i + 2]),
-        }
-    }
 }
 
 /// Rec. 601 luma of an R, G, B triple.
@@ -185,6 +175,17 @@ impl HogLayout {
 /// unsigned orientation with linear interpolation, and the vector is L2-normalised. All entries
 /// are non-negative, so cosine similarity lies in [0, 1].
 pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
+    // The pixel format chosen once a box, not at each of the samples' four reads.
+    match img.format {
+        PixelFormat::Gray8 => hog_with(img, b, layout, out, |d, i| d[i] as f32),
+        PixelFormat::Rgb8 => hog_with(img, b, layout, out, |d, i| luma3(d[i], d[i + 1], d[i + 2])),
+        PixelFormat::Bgr8 => hog_with(img, b, layout, out, |d, i| luma3_bgr(d[i], d[i + 1], d[i + 2])),
+    }
+}
+
+/// [`hog`] with `luma` reading the luma at a byte offset of the image's buffer.
+#[inline(always)]
+fn hog_with(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>, luma: impl Fn(&[u8], usize) -> f32) {
     out.clear();
     out.resize(layout.len(), 0.0);
     let g = Grid::new(b, layout);
@@ -203,8 +204,9 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
         let y = g.y(j);
         let r = [row(y - g.dy), row(y), row(y + g.dy)];
         for (i, c) in cols.iter().enumerate() {
-            gxs[i] = img.luma_at(r[1] + c[2]) - img.luma_at(r[1] + c[0]);
-            gys[i] = img.luma_at(r[2] + c[1]) - img.luma_at(r[0] + c[1]);
+            let d = img.data;
+            gxs[i] = luma(d, r[1] + c[2]) - luma(d, r[1] + c[0]);
+            gys[i] = luma(d, r[2] + c[1]) - luma(d, r[0] + c[1]);
         }
         let [w_lo, w_hi] = &mut tmp;
         let [at_lo, at_hi] = &mut at;
@@ -213,9 +215,13 @@ pub fn hog(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>
     normalise(out);
 }
 
-/// [`hog`] read from a [`Patch`] instead of the frame. The grid positions are turned into
-/// patch rows and columns once per box, so the inner loop is plain indexing. Compiled for
-/// AVX2 too, chosen at run time (the same values on either path: see `pso::run`).
+/// [`hog`] read from a [`Patch`] instead of the frame, and not normalised: the swarm only
+/// takes cosines of it, which do not depend on its length (the normalisation is a sum over
+/// the whole vector, each addition waiting on the last: Super 1.20-1.29 -> 1.12-1.14 ms a
+/// 1080p frame with the change below to `hog`, the tracks the same on every run at hand).
+/// The grid positions are turned into patch rows and columns once per box, so the inner
+/// loop is plain indexing. Compiled for AVX2 too, chosen at run time (the same values on
+/// either path: see `pso::run`).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 pub fn hog_patch<'a>(patch: &mut Patch<'a>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32>) {
     let g = Grid::new(b, layout);
@@ -262,7 +268,6 @@ pub fn hog_patch<'a>(patch: &mut Patch<'a>, b: &Bbox, layout: &HogLayout, out: &
     }
     accumulate(out, layout, &s.cell, gxs, gys, w_lo, w_hi, at_lo, at_hi);
     patch.scratch = s;
-    normalise(out);
 }
 
 /// floor() without a libm call on targets lacking a rounding instruction.
