@@ -383,7 +383,7 @@ group! {
         /// 1: with a frame, the camera's shift since the last frame is also read from the
         /// pixels (the `frame_shift` module) and every track, prediction and particle moved by
         /// it before the estimate above, which then fits what is left (a zoom); needs no
-        /// targets, so it follows a pan with few in view. It costs about 0.6 ms a 1080p frame
+        /// targets, so it follows a pan with few in view. It costs about 0.5 ms a 1080p frame
         /// (bench/README.md): a camera fixed to a post may turn it off. 0 turns it off.
         from_frames: u32 = 1, Range::Count(0.0, 1.0);
     }
