@@ -198,13 +198,13 @@ fn hog_with(img: &ImageView<'_>, b: &Bbox, layout: &HogLayout, out: &mut Vec<f32
     let row = |y: f64| floor_within(y, img.height) * img.stride;
     let cols: Vec<[usize; 3]> = (0..gx).map(|i| g.x(i)).map(|x| [col(x - g.dx), col(x), col(x + g.dx)]).collect();
     let (mut gxs, mut gys, mut tmp, mut at) = ([0f32; 256], [0f32; 256], [[0f32; 256]; 2], [[0u32; 256]; 2]);
+    let d = img.data;
     let mut cell = Vec::with_capacity(gx * g.gy);
     cell_offsets(layout, 0..g.gy, gx, &mut cell);
     for (j, cell) in cell.chunks_exact(gx.max(1)).enumerate() {
         let y = g.y(j);
         let r = [row(y - g.dy), row(y), row(y + g.dy)];
         for (i, c) in cols.iter().enumerate() {
-            let d = img.data;
             gxs[i] = luma(d, r[1] + c[2]) - luma(d, r[1] + c[0]);
             gys[i] = luma(d, r[2] + c[1]) - luma(d, r[0] + c[1]);
         }

@@ -277,8 +277,8 @@ struct Sums<'a> {
 /// pixel by pixel in order, so it equals the upper triangle it mirrors to the bit) and each
 /// kept pixel's absolute residual into `residuals`: a pixel off the background, sampling
 /// outside the picture or beyond the cut is left out. The matrix and the gradient are four
-/// lanes a row, kept in vector registers (summed as ten numbers of an array they went
-/// through memory at every pixel); compiled for AVX2 too, chosen at run time (the same sums
+/// lanes a row, kept in vector registers (as ten entries of an array, the sums went through
+/// memory at every pixel); compiled for AVX2 too, chosen at run time (the same sums
 /// in the same order on every path: nothing is fused).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn normal_equations<'a>(this: &Level, sums: &Sums<'a>, residuals: &mut Vec<f64>) -> ([[f64; 4]; 4], [f64; 4]) {
